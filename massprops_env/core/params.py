@@ -130,7 +130,9 @@ class Jet:
     direction: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position", _frozen_array(self.position, (3,), f"{self.name}.position"))
+        object.__setattr__(
+            self, "position", _frozen_array(self.position, (3,), f"{self.name}.position")
+        )
         direction = _frozen_array(self.direction, (3,), f"{self.name}.direction")
         norm = float(np.linalg.norm(direction))
         if abs(norm - 1.0) > 1e-12:
@@ -169,4 +171,6 @@ class GyroParams:
     @classmethod
     def from_degrees(cls, rate_hz: float = 50.0, noise_sd_deg_s: float = 0.1, bias_deg_s=(0, 0, 0)):
         """Build from noise and bias in deg/s."""
-        return cls(rate_hz, float(np.deg2rad(noise_sd_deg_s)), np.deg2rad(np.asarray(bias_deg_s, float)))
+        return cls(
+            rate_hz, float(np.deg2rad(noise_sd_deg_s)), np.deg2rad(np.asarray(bias_deg_s, float))
+        )

@@ -79,7 +79,9 @@ def _unit(axis: int, sign: float) -> np.ndarray:
     return e
 
 
-def _build_jets(thrust: float, com: np.ndarray) -> tuple[tuple[Jet, ...], dict[str, tuple[int, ...]]]:
+def _build_jets(
+    thrust: float, com: np.ndarray
+) -> tuple[tuple[Jet, ...], dict[str, tuple[int, ...]]]:
     jets: list[Jet] = []
     commands: dict[str, tuple[int, ...]] = {"coast": ()}
     # Couples: (moment axis, thrust axis, lever axis). r = com +- lever * e_lever,
@@ -92,7 +94,9 @@ def _build_jets(thrust: float, com: np.ndarray) -> tuple[tuple[Jet, ...], dict[s
             first = len(jets)
             for side in (1.0, -1.0):
                 position = com + side * lever * _unit(l_axis, 1.0)
-                jets.append(Jet(f"{label}{name}{'ab'[side < 0]}", position, _unit(f_axis, sign * side)))
+                jets.append(
+                    Jet(f"{label}{name}{'ab'[side < 0]}", position, _unit(f_axis, sign * side))
+                )
             commands[f"{label}{name}"] = (first, first + 1)
     # Single jets: moment about c.m. = rho x F with F = thrust e_a fixes rho's components
     # perpendicular to e_a: rho = (e_a x M) / thrust.

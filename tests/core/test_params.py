@@ -16,7 +16,9 @@ def test_table2_is_physical_and_round_trips_through_theta():
     again = MassProperties.from_theta(plant.theta)
     np.testing.assert_array_equal(again.inertia, plant.inertia)
     np.testing.assert_array_equal(again.com, plant.com)
-    np.testing.assert_array_equal(theta_to_inertia(inertia_to_theta(TABLE2_INERTIA)), TABLE2_INERTIA)
+    np.testing.assert_array_equal(
+        theta_to_inertia(inertia_to_theta(TABLE2_INERTIA)), TABLE2_INERTIA
+    )
 
 
 def test_parameters_are_read_only():
