@@ -1,0 +1,99 @@
+"""Eq. 1 integration: an independent high-accuracy integrator, conservation laws, zero input."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from massprops_env.core.dynamics import angular_momentum, kinetic_energy, propagate
+from massprops_env.core.maneuvers import MANEUVERS
+from massprops_env.core.safer import SaferModel
+from massprops_env.core.simulate import simulate_maneuver
+
+NOMINAL = SaferModel().nominal
+
+
+def _dop853_reference(inertia, moments, dt):
+    """Eq. 1 by scipy's DOP853 at rtol 1e-12, restarted at every sample (jets switch there)."""
+    inertia_inv = np.linalg.inv(inertia)
+    w = np.zeros(3)
+    out = [w]
+    for moment in moments:
+        sol = solve_ivp(
+            lambda _t, w, m=moment: inertia_inv @ (m - np.cross(w, inertia @ w)),
+            (0.0, dt), w, method="DOP853", rtol=1e-12, atol=1e-14,
+        )  # fmt: skip
+        w = sol.y[:, -1]
+        out.append(w)
+    return np.array(out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(MANEUVERS))
+def test_rk4_agrees_with_dop853_on_the_paper_maneuvers(name):
+    record = simulate_maneuver(MANEUVERS[name], NOMINAL)
+    reference = _dop853_reference(NOMINAL.inertia, record.moment_cm[0], record.dt)
+    error = np.abs(record.true_rates[0] - reference).max() / np.abs(reference).max()
+    assert error < 1e-8
+
+
+@pytest.mark.parametrize("w0", [[0.5, 0.3, -0.4], [0.05, 0.6, 0.1], [0.9, 0.1, 0.1]])
+def test_coast_conserves_energy_and_momentum_magnitude(w0):
+    w0 = np.array([w0])
+    rates = propagate(w0, NOMINAL.inertia[None], np.zeros((1, 3000, 3)), dt=0.02)[0]  # 60 s
+    energy = kinetic_energy(rates, NOMINAL.inertia)
+    momentum = np.linalg.norm(angular_momentum(rates, NOMINAL.inertia), axis=-1)
+    assert np.abs(energy / kinetic_energy(w0[0], NOMINAL.inertia) - 1).max() < 1e-10
+    h0 = np.linalg.norm(angular_momentum(w0[0], NOMINAL.inertia))
+    assert np.abs(momentum / h0 - 1).max() < 1e-10
+    # The rates do move (a generic spin tumbles), so conservation is not trivially met.
+    assert np.ptp(rates, axis=0).max() > 0.01
+
+
+def test_no_jets_from_rest_stays_at_rest():
+    rates = propagate(
+        np.zeros((2, 3)), np.stack([NOMINAL.inertia] * 2), np.zeros((2, 500, 3)), 0.02
+    )
+    assert np.all(rates == 0.0)
+
+
+def test_constant_moment_about_a_principal_axis_spins_up_linearly():
+    inertia = np.diag([10.0, 20.0, 30.0])
+    moment = np.zeros((1, 100, 3))
+    moment[..., 1] = 2.0
+    rates = propagate(np.zeros((1, 3)), inertia[None], moment, dt=0.01)[0]
+    t = np.arange(1, 101) * 0.01
+    np.testing.assert_allclose(rates[:, 1], 2.0 / 20.0 * t, rtol=1e-13)
+    assert np.all(rates[:, [0, 2]] == 0.0)
+
+
+def test_batch_equals_bodies_one_by_one():
+    rng = np.random.default_rng(3)
+    inertia = np.stack([NOMINAL.inertia, np.diag([30.0, 40.0, 50.0]), NOMINAL.inertia * 1.3] * 12)
+    w0 = rng.normal(size=(inertia.shape[0], 3)) * 0.3
+    moments = rng.normal(size=(inertia.shape[0], 40, 3))
+    together = propagate(w0, inertia, moments, 0.02)  # parallel kernel (B >= 32)
+    for b in range(inertia.shape[0]):
+        alone = propagate(w0[b : b + 1], inertia[b : b + 1], moments[b : b + 1], 0.02)
+        np.testing.assert_array_equal(together[b], alone[0])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"w0": np.zeros((1, 2))}, "w0 must have shape"),
+        ({"inertia": np.zeros((2, 3, 3))}, "inertia must have shape"),
+        ({"moments": np.zeros((1, 5, 2))}, "moments must have shape"),
+        ({"n_substeps": 0}, "n_substeps"),
+        ({"dt": -0.02}, "dt must be positive"),
+    ],
+)
+def test_bad_arguments_are_named(kwargs, message):
+    args = {
+        "w0": np.zeros((1, 3)),
+        "inertia": NOMINAL.inertia[None],
+        "moments": np.zeros((1, 5, 3)),
+        "dt": 0.02,
+    }
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        propagate(**args)
