@@ -1,0 +1,669 @@
+"""The Tanygin–Williams least-squares estimator (Eqs. 2-15), batch and incremental, and a
+bias-compensated variant.
+
+Regressor
+---------
+For gyro sample k at t_k (k = 1..N after a start t_0 at rest, T_r0 = 0) the row is
+
+    z_k = [chi_k, y_k],   chi_k = [1/2 Omega_I(w_k), Omega_F(t_k)],   Phi theta = Y
+
+    1/2 Omega_I(w) = [wx^2/2, wy^2/2, wz^2/2, wx wy, wx wz, wy wz]               (Eqs. 8, 10a)
+    y_k      = sum_j (dt/2) (w_{j-1} + w_j) . M_j                                 (Eqs. 10b, 15b)
+    Omega_F  = sum_j (dt/2) F_bar_j x (w_{j-1} + w_j)                             (Eq. 14)
+
+with j over the sample intervals up to k and M_j, F_bar_j the moment and net force *held over
+interval j* (the trapezoid over each interval uses the command that was actually fired; taking
+it from the end samples would smear every switch). In the inertia-only model M is the moment
+about the known c.m. and theta = [I11 I22 I33 I12 I13 I23]; in the full model M is the moment
+about the body origin, theta adds [Rx Ry Rz] and Omega_F is in the row. Both are "linear parts"
+of the row: L_k = sum_j (dt/2) G_j (w_{j-1} + w_j) with G_j the (nL, 3) matrix [F_bar_j x; M_j^T].
+
+Known parameters (case 3) move to the right-hand side: y' = y - sum chi_i theta_i. A data
+window (case 2) keeps only some rows; the sums for y and Omega_F still run over all intervals.
+
+Least squares
+-------------
+The state is the upper-triangular factor R_aug of [Phi Y] (the square-root information form):
+batch by Householder QR of the whole record (Eq. 3b), incremental by Givens rotations that fold
+one row at a time (conditioning is never squared). Both are solved by the same routine: an SVD
+of R gives theta = R^+ z, cond(Phi), Phi's singular values, and the SDs
+sd_i = s_hat sqrt((R^-1 R^-T)_ii), s_hat^2 = RSS / (N - p).
+
+Bias compensation (beyond the paper)
+------------------------------------
+Gyro noise n ~ N(0, s^2 I) enters Phi (errors in variables), so E[Phi^T Phi] and E[Phi^T Y]
+carry noise terms and the LSE is biased. With the known s, every second moment of the row is
+replaced by an unbiased estimate of its noise-free value (adjusted least squares):
+- chi_a chi_b, a degree-4 monomial of w_k: the product of per-axis Hermite polynomials
+  H_n(w; s^2) (E[H_n(w + n)] = w^n);
+- chi_a L_l: minus 1/2 s^2 L_l for the squares and minus s^2 grad chi_a(w_k) . (dt/2) G_k[l]
+  (n_k enters both);
+- L_l L_m: minus s^2 times the sum over every sample's noise coefficient in L_l and L_m.
+The compensated normal equations A theta = b with A = Phi^T Phi - C_ff, b = Phi^T Y - C_fy are
+solved through R: A = R^T (I - G) R with G = R^-T C_ff R^-1. The smallest eigenvalue of I - G is
+the share of the measured information that survives compensation in the weakest direction;
+below `EstimatorSpec.trust_threshold` the noise, not the motion, supplies the excitation and the
+compensated estimate is not trusted: the result then carries the plain LSE and says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit, prange
+
+from massprops_env.core.params import INERTIA_PARAMETER_NAMES, PARAMETER_NAMES
+
+# Exponents and coefficients of chi = [x^2/2, y^2/2, z^2/2, xy, xz, yz] as monomials of w.
+_CHI_EXPONENTS = np.array(
+    [[2, 0, 0], [0, 2, 0], [0, 0, 2], [1, 1, 0], [1, 0, 1], [0, 1, 1]], dtype=np.int64
+)
+_CHI_COEFFS = np.array([0.5, 0.5, 0.5, 1.0, 1.0, 1.0])
+RANK_TOL = 1e-7
+"""Singular values below RANK_TOL x the largest count as zero (numerical rank of Phi).
+
+Noise-free coast-only data (case 2d), whose exact Phi is rank-deficient, gives about 1e-10
+here (integration error); the weakest full-rank case of the paper (1d) about 1.7e-4.
+"""
+COND_CAP = 1e16
+"""cond(Phi) of a rank-deficient or empty regressor is reported as this (never inf or NaN)."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Compiled building blocks (shared by the batch and incremental paths)
+# ----------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def _linear_coefficients(moment, force, estimate_com, g):
+    """G = [F x; M^T] (nL = 4) or [M^T] (nL = 1): L increments by (dt/2) G (w_prev + w)."""
+    if estimate_com:
+        g[0, 0], g[0, 1], g[0, 2] = 0.0, -force[2], force[1]
+        g[1, 0], g[1, 1], g[1, 2] = force[2], 0.0, -force[0]
+        g[2, 0], g[2, 1], g[2, 2] = -force[1], force[0], 0.0
+        g[3, 0], g[3, 1], g[3, 2] = moment[0], moment[1], moment[2]
+    else:
+        g[0, 0], g[0, 1], g[0, 2] = moment[0], moment[1], moment[2]
+
+
+@njit(cache=True, inline="always")
+def _hermite(x, n, s):
+    """Probabilists' Hermite polynomial with variance s: E[H_n(x + N(0, s))] = x^n."""
+    if n == 0:
+        return 1.0
+    if n == 1:
+        return x
+    x2 = x * x
+    if n == 2:
+        return x2 - s
+    if n == 3:
+        return x * (x2 - 3.0 * s)
+    return x2 * x2 - 6.0 * s * x2 + 3.0 * s * s
+
+
+@njit(cache=True)
+def _advance_row(w_prev, w, moment, force, dt, estimate_com, lin, g, g_prev, q, z):
+    """Advance the running sums over one sample interval and write the row z_k = [chi, L].
+
+    Also advances Q = sum over past samples of their noise coefficients' outer products (for
+    the bias compensation): sample k-1's coefficient in L is (dt/2) (G_{k-1} + G_k).
+    """
+    n_lin = lin.shape[0]
+    _linear_coefficients(moment, force, estimate_com, g)
+    half = 0.5 * dt
+    s0, s1, s2 = w_prev[0] + w[0], w_prev[1] + w[1], w_prev[2] + w[2]
+    for l in range(n_lin):
+        lin[l] += half * (g[l, 0] * s0 + g[l, 1] * s1 + g[l, 2] * s2)
+    for l in range(n_lin):
+        for m in range(n_lin):
+            acc = 0.0
+            for c in range(3):
+                acc += (g_prev[l, c] + g[l, c]) * (g_prev[m, c] + g[m, c])
+            q[l, m] += half * half * acc
+    x, y_, zz = w[0], w[1], w[2]
+    z[0], z[1], z[2] = 0.5 * x * x, 0.5 * y_ * y_, 0.5 * zz * zz
+    z[3], z[4], z[5] = x * y_, x * zz, y_ * zz
+    for l in range(n_lin):
+        z[6 + l] = lin[l]
+    g_prev[:, :] = g
+
+
+@njit(cache=True)
+def _add_correction(w, z, g, q, dt, s, chi_exp, chi_coef, corr):
+    """Add row k's noise bias of z z^T to ``corr``: z z^T - corr is unbiased for the true one."""
+    n_lin = g.shape[0]
+    # chi chi^T: monomial minus its Hermite (unbiased) version.
+    for a in range(6):
+        for b in range(a, 6):
+            raw = 1.0
+            unbiased = 1.0
+            for axis in range(3):
+                p = chi_exp[a, axis] + chi_exp[b, axis]
+                raw *= w[axis] ** p
+                unbiased *= _hermite(w[axis], p, s)
+            value = chi_coef[a] * chi_coef[b] * (raw - unbiased)
+            corr[a, b] += value
+            if b != a:
+                corr[b, a] += value
+    # chi L^T: E[chi~ L~] = chi L + (s/2) L [a is a square] + s grad chi_a . (dt/2) G_k[l].
+    half = 0.5 * dt
+    for a in range(6):
+        gx, gy, gz = 0.0, 0.0, 0.0
+        if a == 0:
+            gx = w[0]
+        elif a == 1:
+            gy = w[1]
+        elif a == 2:
+            gz = w[2]
+        elif a == 3:
+            gx, gy = w[1], w[0]
+        elif a == 4:
+            gx, gz = w[2], w[0]
+        else:
+            gy, gz = w[2], w[1]
+        for l in range(n_lin):
+            value = s * half * (gx * g[l, 0] + gy * g[l, 1] + gz * g[l, 2])
+            if a < 3:
+                value += 0.5 * s * z[6 + l]
+            corr[a, 6 + l] += value
+            corr[6 + l, a] += value
+    # L L^T: s times the sum of every sample's coefficient products (current sample: (dt/2) G_k).
+    for l in range(n_lin):
+        for m in range(n_lin):
+            acc = 0.0
+            for c in range(3):
+                acc += g[l, c] * g[m, c]
+            corr[6 + l, 6 + m] += s * (q[l, m] + half * half * acc)
+
+
+@njit(cache=True, inline="always")
+def _reduce_row(z, free_idx, known_idx, known_val, out):
+    """z' = [z[free], y - sum theta_known z[known]] (known parameters to the right-hand side)."""
+    n_free = free_idx.shape[0]
+    for i in range(n_free):
+        out[i] = z[free_idx[i]]
+    y = z[z.shape[0] - 1]
+    for i in range(known_idx.shape[0]):
+        y -= known_val[i] * z[known_idx[i]]
+    out[n_free] = y
+
+
+@njit(cache=True)
+def givens_fold(r, row):
+    """Fold one row into the upper-triangular r (n, n) by Givens rotations; ``row`` is consumed."""
+    n = r.shape[0]
+    for i in range(n):
+        b = row[i]
+        if b == 0.0:
+            continue
+        a = r[i, i]
+        rad = np.hypot(a, b)
+        c, s = a / rad, b / rad
+        r[i, i] = rad
+        for j in range(i + 1, n):
+            rij = r[i, j]
+            rj = row[j]
+            r[i, j] = c * rij + s * rj
+            row[j] = c * rj - s * rij
+        row[i] = 0.0
+
+
+@njit(cache=True)
+def _update_body(
+    measured, moment, force, in_window, dt, estimate_com, free_idx, known_idx, known_val,
+    noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, history,
+):  # fmt: skip
+    """Fold K samples of one body into its estimator state (see `EstimatorBatch.update`)."""
+    n_lin = lin.shape[0]
+    z = np.empty(6 + n_lin)
+    zr = np.empty(r_aug.shape[0])
+    g = np.empty((n_lin, 3))
+    record = history.shape[0] > 0
+    for k in range(measured.shape[0]):
+        w = measured[k]
+        _advance_row(w_prev, w, moment[k], force[k], dt, estimate_com, lin, g, g_prev, q, z)
+        if in_window[k]:
+            _reduce_row(z, free_idx, known_idx, known_val, zr)
+            givens_fold(r_aug, zr)
+            n_rows[0] += 1
+            if compensate:
+                _add_correction(w, z, g, q, dt, noise_var, chi_exp, chi_coef, corr)
+        w_prev[:] = w
+        if record:
+            history[k] = r_aug
+
+
+@njit(cache=True, parallel=True)
+def _update_parallel(
+    measured, moment, force, in_window, dt, estimate_com, free_idx, known_idx, known_val,
+    noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, history,
+):  # fmt: skip
+    for b in prange(measured.shape[0]):
+        _update_body(
+            measured[b], moment[b], force[b], in_window[b], dt, estimate_com, free_idx,
+            known_idx, known_val[b], noise_var, compensate, chi_exp, chi_coef, w_prev[b],
+            lin[b], g_prev[b], q[b], r_aug[b], corr[b], n_rows[b : b + 1], history[b],
+        )  # fmt: skip
+
+
+@njit(cache=True)
+def _update_serial(
+    measured, moment, force, in_window, dt, estimate_com, free_idx, known_idx, known_val,
+    noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, history,
+):  # fmt: skip
+    for b in range(measured.shape[0]):
+        _update_body(
+            measured[b], moment[b], force[b], in_window[b], dt, estimate_com, free_idx,
+            known_idx, known_val[b], noise_var, compensate, chi_exp, chi_coef, w_prev[b],
+            lin[b], g_prev[b], q[b], r_aug[b], corr[b], n_rows[b : b + 1], history[b],
+        )  # fmt: skip
+
+
+@njit(cache=True)
+def _build_rows_body(
+    measured, moment, force, dt, estimate_com, noise_var, compensate, chi_exp, chi_coef,
+    w_prev, lin, g_prev, q, rows, corr_rows,
+):  # fmt: skip
+    n_lin = lin.shape[0]
+    g = np.empty((n_lin, 3))
+    for k in range(measured.shape[0]):
+        _advance_row(
+            w_prev, measured[k], moment[k], force[k], dt, estimate_com, lin, g, g_prev, q, rows[k]
+        )
+        if compensate:
+            _add_correction(
+                measured[k], rows[k], g, q, dt, noise_var, chi_exp, chi_coef, corr_rows[k]
+            )
+        w_prev[:] = measured[k]
+
+
+@njit(cache=True)
+def _solve_body(r_aug, n_rows, rank_tol, cond_cap, theta, sd, sv):
+    """theta = R^+ z, SDs and singular values of R (the regressor's) for one body; returns cond."""
+    p = r_aug.shape[0] - 1
+    r = r_aug[:p, :p].copy()
+    zvec = r_aug[:p, p].copy()
+    rho = r_aug[p, p]
+    u, s, vt = np.linalg.svd(r)
+    for i in range(p):
+        sv[i] = s[i]
+    smax = s[0]
+    if smax == 0.0:
+        theta[:] = 0.0
+        sd[:] = 0.0
+        return cond_cap
+    floor = rank_tol * smax
+    utz = u.T @ zvec
+    dof = n_rows - p
+    var = rho * rho / dof if dof > 0 else 0.0
+    for i in range(p):
+        theta[i] = 0.0
+        sd[i] = 0.0
+    for j in range(p):
+        sj = s[j] if s[j] > floor else floor
+        coeff = utz[j] / s[j] if s[j] > floor else 0.0
+        for i in range(p):
+            theta[i] += vt[j, i] * coeff
+            sd[i] += (vt[j, i] / sj) ** 2
+    for i in range(p):
+        sd[i] = np.sqrt(var * sd[i])
+    smin = s[p - 1]
+    if smin <= smax / cond_cap:
+        return cond_cap
+    return smax / smin
+
+
+@njit(cache=True, parallel=True)
+def _solve_parallel(r_aug, n_rows, rank_tol, cond_cap, theta, sd, sv, cond):
+    for b in prange(r_aug.shape[0]):
+        cond[b] = _solve_body(r_aug[b], n_rows[b], rank_tol, cond_cap, theta[b], sd[b], sv[b])
+
+
+@njit(cache=True)
+def _solve_serial(r_aug, n_rows, rank_tol, cond_cap, theta, sd, sv, cond):
+    for b in range(r_aug.shape[0]):
+        cond[b] = _solve_body(r_aug[b], n_rows[b], rank_tol, cond_cap, theta[b], sd[b], sv[b])
+
+
+# ----------------------------------------------------------------------------------------------
+# Python API
+# ----------------------------------------------------------------------------------------------
+
+PARALLEL_MIN_BATCH = 32
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """What the estimator estimates and how.
+
+    Attributes:
+        estimate_com: estimate the c.m. too (Eqs. 13-15); otherwise it is known (Eq. 10).
+        known: names (from `PARAMETER_NAMES`) of parameters known a priori and moved to the
+            right-hand side (case 3 knows "I23", the matrix entry -Iyz); their values are
+            given per body to `EstimatorBatch`.
+        compensate_bias: solve the bias-compensated normal equations instead of plain LSE.
+        noise_sd: gyro noise SD the compensation assumes, rad/s.
+        trust_threshold: smallest share of the weakest direction's measured information that
+            must survive compensation for the compensated estimate to be trusted (0-1).
+        rank_tol: relative singular-value threshold of Phi's numerical rank.
+    """
+
+    estimate_com: bool = False
+    known: tuple[str, ...] = ()
+    compensate_bias: bool = False
+    noise_sd: float = 0.0
+    trust_threshold: float = 0.5
+    rank_tol: float = RANK_TOL
+    names: tuple[str, ...] = field(init=False)
+
+    def __post_init__(self) -> None:
+        names = PARAMETER_NAMES if self.estimate_com else INERTIA_PARAMETER_NAMES
+        object.__setattr__(self, "names", names)
+        known = tuple(self.known)
+        for name in known:
+            if name not in names:
+                raise ValueError(f"known parameter {name!r} is not one of {', '.join(names)}")
+        if len(set(known)) != len(known):
+            raise ValueError(f"known parameters repeat: {known}")
+        if len(known) >= len(names):
+            raise ValueError("at least one parameter must be estimated")
+        object.__setattr__(self, "known", known)
+        if not (np.isfinite(self.noise_sd) and self.noise_sd >= 0):
+            raise ValueError(f"noise_sd must be non-negative and finite, got {self.noise_sd!r}")
+        if not 0.0 < self.trust_threshold < 1.0:
+            raise ValueError(f"trust_threshold must lie in (0, 1), got {self.trust_threshold!r}")
+        if not 0.0 < self.rank_tol < 1.0:
+            raise ValueError(f"rank_tol must lie in (0, 1), got {self.rank_tol!r}")
+
+    @property
+    def n_params(self) -> int:
+        """Parameters in the full model (6 or 9)."""
+        return len(self.names)
+
+    @property
+    def n_lin(self) -> int:
+        """Linear entries of a row: [Omega_F (3), y] or [y]."""
+        return 4 if self.estimate_com else 1
+
+    @property
+    def free_idx(self) -> np.ndarray:
+        return np.array(
+            [i for i, n in enumerate(self.names) if n not in self.known], dtype=np.int64
+        )
+
+    @property
+    def known_idx(self) -> np.ndarray:
+        return np.array([self.names.index(n) for n in self.known], dtype=np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """Estimates of B bodies (leading axis B everywhere).
+
+    Attributes:
+        theta: the full parameter vector, known entries filled in (B, 6 or 9), kg m^2 and m.
+        sd: parameter SDs, 0 for known entries (B, 6 or 9).
+        cond: cond(Phi) of the (reduced) regressor, `COND_CAP` if rank-deficient (B,).
+        singular_values: of the reduced Phi, descending (B, p).
+        rank_deficient: numerical rank below p at `RANK_TOL` (B,).
+        n_rows: rows in Phi (B,).
+        compensated: the bias-compensated estimate is the one in ``theta`` (B,).
+        information_retained: smallest eigenvalue of I - G (1 without compensation) (B,).
+    """
+
+    theta: np.ndarray
+    sd: np.ndarray
+    cond: np.ndarray
+    singular_values: np.ndarray
+    rank_deficient: np.ndarray
+    n_rows: np.ndarray
+    compensated: np.ndarray
+    information_retained: np.ndarray
+
+
+class EstimatorBatch:
+    """Incremental (square-root information) estimator state of B bodies.
+
+    Start it at t_0 with the gyro's first samples, then feed it samples with the command held
+    over each interval; `solve` gives the estimate after any number of samples.
+
+    Args:
+        spec: what to estimate.
+        batch: number of bodies B.
+        dt: gyro sample interval, s.
+        initial_rates: measured rates at t_0, rad/s (B, 3).
+        known_values: values of ``spec.known`` per body (B, len(known)).
+    """
+
+    def __init__(
+        self, spec: EstimatorSpec, batch: int, dt: float, initial_rates, known_values=None
+    ):
+        self.spec = spec
+        self.batch = int(batch)
+        self.dt = float(dt)
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        n_red = len(spec.free_idx) + 1
+        self.w_prev = np.zeros((self.batch, 3))
+        self.lin = np.zeros((self.batch, spec.n_lin))
+        self.g_prev = np.zeros((self.batch, spec.n_lin, 3))
+        self.q = np.zeros((self.batch, spec.n_lin, spec.n_lin))
+        self.r_aug = np.zeros((self.batch, n_red, n_red))
+        self.corr = np.zeros((self.batch, 6 + spec.n_lin, 6 + spec.n_lin))
+        self.n_rows = np.zeros(self.batch, dtype=np.int64)
+        self.known_values = np.zeros((self.batch, len(spec.known)))
+        self.reset(np.ones(self.batch, dtype=bool), initial_rates, known_values)
+
+    def reset(self, mask, initial_rates, known_values=None) -> None:
+        """Restart the bodies in ``mask`` (B,) at t_0 with measured ``initial_rates`` (B, 3)."""
+        mask = np.asarray(mask, dtype=bool)
+        initial_rates = _checked(initial_rates, (self.batch, 3), "initial_rates")
+        self.w_prev[mask] = initial_rates[mask]
+        for array in (self.lin, self.g_prev, self.q, self.r_aug, self.corr, self.n_rows):
+            array[mask] = 0
+        if self.spec.known:
+            known_values = _checked(
+                known_values, (self.batch, len(self.spec.known)), "known_values"
+            )
+            self.known_values[mask] = known_values[mask]
+
+    def update(self, measured, moment, force=None, in_window=None, record: bool = False):
+        """Fold K new samples per body.
+
+        Args:
+            measured: gyro samples at the end of each interval, rad/s (B, K, 3).
+            moment: moment held over each interval, N m (B, K, 3): about the c.m. for the
+                inertia-only model, about the body origin for the full model.
+            force: net jet force held over each interval, N (B, K, 3); full model only.
+            in_window: which samples' rows enter Phi (B, K) bool; all by default.
+            record: also return R_aug after every sample (B, K, p+1, p+1).
+        """
+        measured = _checked(measured, (self.batch, None, 3), "measured")
+        k = measured.shape[1]
+        moment = _checked(moment, (self.batch, k, 3), "moment")
+        force = (
+            np.zeros_like(moment) if force is None else _checked(force, (self.batch, k, 3), "force")
+        )
+        if in_window is None:
+            in_window = np.ones((self.batch, k), dtype=np.bool_)
+        else:
+            in_window = np.ascontiguousarray(in_window, dtype=np.bool_)
+            if in_window.shape != (self.batch, k):
+                raise ValueError(
+                    f"in_window must have shape {(self.batch, k)}, got {in_window.shape}"
+                )
+        n_red = self.r_aug.shape[1]
+        history = np.empty((self.batch, k if record else 0, n_red, n_red))
+        kernel = _update_parallel if self.batch >= PARALLEL_MIN_BATCH else _update_serial
+        kernel(
+            measured, moment, force, in_window, self.dt, self.spec.estimate_com,
+            self.spec.free_idx, self.spec.known_idx, self.known_values,
+            self.spec.noise_sd**2, self.spec.compensate_bias, _CHI_EXPONENTS, _CHI_COEFFS,
+            self.w_prev, self.lin, self.g_prev, self.q, self.r_aug, self.corr, self.n_rows, history,
+        )  # fmt: skip
+        return history if record else None
+
+    def solve(self) -> Estimate:
+        """The estimate from all rows folded so far."""
+        return solve_sqrt_information(
+            self.spec, self.r_aug, self.n_rows, self.corr, self.known_values
+        )
+
+
+def _checked(value, shape, name) -> np.ndarray:
+    array = np.ascontiguousarray(value, dtype=float)
+    if array.ndim != len(shape) or any(
+        s is not None and s != a for s, a in zip(shape, array.shape, strict=True)
+    ):
+        expected = tuple("K" if s is None else s for s in shape)
+        raise ValueError(f"{name} must have shape {expected}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return array
+
+
+def _reduction_matrix(spec: EstimatorSpec, known_values: np.ndarray) -> np.ndarray:
+    """T (B, p+1, P+1) with z' = T z: free entries, then y - sum theta_known z_known."""
+    batch = known_values.shape[0]
+    free, known = spec.free_idx, spec.known_idx
+    t = np.zeros((batch, free.size + 1, spec.n_params + 1))
+    t[:, np.arange(free.size), free] = 1.0
+    t[:, -1, -1] = 1.0
+    for i, j in enumerate(known):
+        t[:, -1, j] = -known_values[:, i]
+    return t
+
+
+def solve_sqrt_information(
+    spec: EstimatorSpec, r_aug, n_rows, corr=None, known_values=None
+) -> Estimate:
+    """Solve square-root information factors R_aug (B, p+1, p+1) of [Phi Y].
+
+    With ``spec.compensate_bias``, ``corr`` (B, P+1, P+1) is the accumulated noise bias of
+    z z^T (full rows, before known parameters are moved right).
+    """
+    r_aug = np.ascontiguousarray(r_aug, dtype=float)
+    batch, n_red = r_aug.shape[0], r_aug.shape[1]
+    p = n_red - 1
+    n_rows = np.ascontiguousarray(n_rows, dtype=np.int64)
+    theta_red = np.empty((batch, p))
+    sd_red = np.empty((batch, p))
+    sv = np.empty((batch, p))
+    cond = np.empty(batch)
+    kernel = _solve_parallel if batch >= PARALLEL_MIN_BATCH else _solve_serial
+    kernel(r_aug, n_rows, spec.rank_tol, COND_CAP, theta_red, sd_red, sv, cond)
+    rank_deficient = sv[:, -1] <= spec.rank_tol * sv[:, 0]
+    compensated = np.zeros(batch, dtype=bool)
+    retained = np.ones(batch)
+    if known_values is None:
+        known_values = np.zeros((batch, len(spec.known)))
+    if spec.compensate_bias:
+        if corr is None:
+            raise ValueError("bias compensation needs the accumulated corrections")
+        t = _reduction_matrix(spec, np.asarray(known_values, float))
+        corr_red = t @ corr @ np.swapaxes(t, 1, 2)
+        ok = ~rank_deficient
+        if np.any(ok):
+            r = r_aug[ok, :p, :p]
+            zvec = r_aug[ok, :p, p]
+            r_inv = np.linalg.inv(r)
+            g = np.swapaxes(r_inv, 1, 2) @ corr_red[ok, :p, :p] @ r_inv
+            g = 0.5 * (g + np.swapaxes(g, 1, 2))
+            eye = np.eye(p)
+            retained_ok = np.linalg.eigvalsh(eye - g)[:, 0]
+            rhs = zvec - np.einsum("bji,bj->bi", r_inv, corr_red[ok, :p, p])
+            inner = np.linalg.solve(eye - g, rhs[..., None])[..., 0]
+            theta_bc = np.einsum("bij,bj->bi", r_inv, inner)
+            trusted = retained_ok >= spec.trust_threshold
+            # SDs: the plain residual variance over the compensated information A = R^T (I-G) R.
+            dof = np.maximum(n_rows[ok] - p, 1)
+            var = r_aug[ok, p, p] ** 2 / dof
+            a_inv = r_inv @ np.linalg.inv(eye - g) @ np.swapaxes(r_inv, 1, 2)
+            sd_bc = np.sqrt(np.abs(var[:, None] * np.diagonal(a_inv, axis1=1, axis2=2)))
+            idx = np.flatnonzero(ok)[trusted]
+            theta_red[idx] = theta_bc[trusted]
+            sd_red[idx] = sd_bc[trusted]
+            compensated[idx] = True
+            retained[ok] = retained_ok
+        retained[rank_deficient] = 0.0
+    theta = np.zeros((batch, spec.n_params))
+    sd = np.zeros((batch, spec.n_params))
+    theta[:, spec.free_idx] = theta_red
+    sd[:, spec.free_idx] = sd_red
+    theta[:, spec.known_idx] = known_values
+    return Estimate(theta, sd, cond, sv, rank_deficient, n_rows.copy(), compensated, retained)
+
+
+def build_rows(spec: EstimatorSpec, dt: float, measured, moment, force=None):
+    """The full regressor rows z_k = [chi_k, L_k] of one record per body, by the shared kernel.
+
+    Args:
+        measured: gyro samples at t_0..t_K, rad/s (B, K+1, 3).
+        moment, force: held over each of the K intervals (B, K, 3).
+
+    Returns:
+        rows (B, K, P+1) (last column y) and, with ``spec.compensate_bias``, each row's noise
+        bias of z z^T (B, K, P+1, P+1), else None.
+    """
+    measured = _checked(measured, (None, None, 3), "measured")
+    batch, k = measured.shape[0], measured.shape[1] - 1
+    if k < 1:
+        raise ValueError("measured must hold the start sample and at least one more")
+    moment = _checked(moment, (batch, k, 3), "moment")
+    force = np.zeros_like(moment) if force is None else _checked(force, (batch, k, 3), "force")
+    n_lin = spec.n_lin
+    rows = np.zeros((batch, k, 6 + n_lin))
+    corr_rows = np.zeros((batch, k if spec.compensate_bias else 0, 6 + n_lin, 6 + n_lin))
+    for b in range(batch):
+        _build_rows_body(
+            measured[b, 1:], moment[b], force[b], float(dt), spec.estimate_com,
+            spec.noise_sd**2, spec.compensate_bias, _CHI_EXPONENTS, _CHI_COEFFS,
+            measured[b, 0].copy(), np.zeros(n_lin), np.zeros((n_lin, 3)),
+            np.zeros((n_lin, n_lin)), rows[b], corr_rows[b],
+        )  # fmt: skip
+    return rows, (corr_rows if spec.compensate_bias else None)
+
+
+def estimate_batch(
+    spec: EstimatorSpec, dt: float, measured, moment, force=None, in_window=None, known_values=None
+) -> Estimate:
+    """Batch LSE (Eq. 3b) of whole records: Householder QR of [Phi Y], then the shared solve.
+
+    Arguments as in `build_rows`; ``in_window`` (B, K) selects the rows of Phi; ``known_values``
+    (B, len(spec.known)).
+    """
+    rows, corr_rows = build_rows(spec, dt, measured, moment, force)
+    batch, k = rows.shape[:2]
+    if known_values is None:
+        if spec.known:
+            raise ValueError(f"known_values are needed for the known parameters {spec.known}")
+        known_values = np.zeros((batch, 0))
+    known_values = _checked(known_values, (batch, len(spec.known)), "known_values")
+    window = np.ones((batch, k), bool) if in_window is None else np.asarray(in_window, bool)
+    if window.shape != (batch, k):
+        raise ValueError(f"in_window must have shape {(batch, k)}, got {window.shape}")
+    t = _reduction_matrix(spec, known_values)
+    p = len(spec.free_idx)
+    r_aug = np.zeros((batch, p + 1, p + 1))
+    n_rows = window.sum(axis=1)
+    corr = np.zeros((batch, 6 + spec.n_lin, 6 + spec.n_lin))
+    for b in range(batch):
+        reduced = rows[b, window[b]] @ t[b].T
+        if reduced.shape[0] < p:
+            raise ValueError(f"body {b}: {reduced.shape[0]} rows cannot determine {p} parameters")
+        factor = np.linalg.qr(reduced, mode="r")
+        r_aug[b, : factor.shape[0]] = factor[: p + 1]
+        if corr_rows is not None:
+            corr[b] = corr_rows[b, window[b]].sum(axis=0)
+    return solve_sqrt_information(spec, r_aug, n_rows, corr, known_values)
+
+
+def relative_error(theta_hat: np.ndarray, theta_true: np.ndarray) -> np.ndarray:
+    """eps = |theta - theta_hat| / |theta| x 100 %, over the last axis."""
+    theta_true = np.asarray(theta_true, float)
+    return (
+        100.0
+        * np.linalg.norm(np.asarray(theta_hat) - theta_true, axis=-1)
+        / np.linalg.norm(theta_true, axis=-1)
+    )
