@@ -279,8 +279,16 @@ def _build_rows_body(
 
 
 @njit(cache=True)
-def _solve_body(r_aug, n_rows, rank_tol, cond_cap, theta, sd, sv):
-    """theta = R^+ z, SDs and singular values of R (the regressor's) for one body; returns cond."""
+def solve_body(
+    r_aug, n_rows, corr, t_red, compensate, rank_tol, trust_threshold, cond_cap,
+    theta, sd, sv, status,
+):  # fmt: skip
+    """Solve one body's R_aug (p+1, p+1) into theta, sd, sv (p,); returns cond(Phi).
+
+    ``status`` (2,) receives [information retained, 1.0 if the compensated estimate is used].
+    With ``compensate``, ``corr`` (P+1, P+1) is the accumulated noise bias of z z^T and
+    ``t_red`` (p+1, P+1) the map z -> z' that moves known parameters to the right-hand side.
+    """
     p = r_aug.shape[0] - 1
     r = r_aug[:p, :p].copy()
     zvec = r_aug[:p, p].copy()
@@ -288,18 +296,20 @@ def _solve_body(r_aug, n_rows, rank_tol, cond_cap, theta, sd, sv):
     u, s, vt = np.linalg.svd(r)
     for i in range(p):
         sv[i] = s[i]
+    status[0] = 1.0
+    status[1] = 0.0
     smax = s[0]
     if smax == 0.0:
         theta[:] = 0.0
         sd[:] = 0.0
+        status[0] = 0.0 if compensate else 1.0
         return cond_cap
     floor = rank_tol * smax
     utz = u.T @ zvec
     dof = n_rows - p
     var = rho * rho / dof if dof > 0 else 0.0
-    for i in range(p):
-        theta[i] = 0.0
-        sd[i] = 0.0
+    theta[:] = 0.0
+    sd[:] = 0.0
     for j in range(p):
         sj = s[j] if s[j] > floor else floor
         coeff = utz[j] / s[j] if s[j] > floor else 0.0
@@ -309,21 +319,50 @@ def _solve_body(r_aug, n_rows, rank_tol, cond_cap, theta, sd, sv):
     for i in range(p):
         sd[i] = np.sqrt(var * sd[i])
     smin = s[p - 1]
+    full_rank = smin > floor
+    if compensate:
+        if not full_rank:
+            status[0] = 0.0
+        else:
+            corr_red = t_red @ corr @ t_red.T
+            r_inv = np.linalg.inv(r)
+            g = r_inv.T @ np.ascontiguousarray(corr_red[:p, :p]) @ r_inv
+            m = np.eye(p) - 0.5 * (g + g.T)
+            retained = np.linalg.eigvalsh(m)[0]
+            status[0] = retained
+            if retained >= trust_threshold:
+                rhs = zvec - r_inv.T @ np.ascontiguousarray(corr_red[:p, p])
+                theta[:] = r_inv @ np.linalg.solve(m, rhs)
+                # SDs: the plain residual variance over the compensated information R^T M R.
+                a_inv = r_inv @ np.linalg.inv(m) @ r_inv.T
+                for i in range(p):
+                    sd[i] = np.sqrt(abs(var * a_inv[i, i]))
+                status[1] = 1.0
     if smin <= smax / cond_cap:
         return cond_cap
     return smax / smin
 
 
 @njit(cache=True, parallel=True)
-def _solve_parallel(r_aug, n_rows, rank_tol, cond_cap, theta, sd, sv, cond):
+def _solve_parallel(
+    r_aug, n_rows, corr, t_red, compensate, rank_tol, trust, cap, theta, sd, sv, cond, status
+):
     for b in prange(r_aug.shape[0]):
-        cond[b] = _solve_body(r_aug[b], n_rows[b], rank_tol, cond_cap, theta[b], sd[b], sv[b])
+        cond[b] = solve_body(
+            r_aug[b], n_rows[b], corr[b], t_red[b], compensate, rank_tol, trust, cap,
+            theta[b], sd[b], sv[b], status[b],
+        )  # fmt: skip
 
 
 @njit(cache=True)
-def _solve_serial(r_aug, n_rows, rank_tol, cond_cap, theta, sd, sv, cond):
+def _solve_serial(
+    r_aug, n_rows, corr, t_red, compensate, rank_tol, trust, cap, theta, sd, sv, cond, status
+):
     for b in range(r_aug.shape[0]):
-        cond[b] = _solve_body(r_aug[b], n_rows[b], rank_tol, cond_cap, theta[b], sd[b], sv[b])
+        cond[b] = solve_body(
+            r_aug[b], n_rows[b], corr[b], t_red[b], compensate, rank_tol, trust, cap,
+            theta[b], sd[b], sv[b], status[b],
+        )  # fmt: skip
 
 
 # ----------------------------------------------------------------------------------------------
@@ -547,52 +586,30 @@ def solve_sqrt_information(
     batch, n_red = r_aug.shape[0], r_aug.shape[1]
     p = n_red - 1
     n_rows = np.ascontiguousarray(n_rows, dtype=np.int64)
-    theta_red = np.empty((batch, p))
-    sd_red = np.empty((batch, p))
-    sv = np.empty((batch, p))
-    cond = np.empty(batch)
-    kernel = _solve_parallel if batch >= PARALLEL_MIN_BATCH else _solve_serial
-    kernel(r_aug, n_rows, spec.rank_tol, COND_CAP, theta_red, sd_red, sv, cond)
-    rank_deficient = sv[:, -1] <= spec.rank_tol * sv[:, 0]
-    compensated = np.zeros(batch, dtype=bool)
-    retained = np.ones(batch)
     if known_values is None:
         known_values = np.zeros((batch, len(spec.known)))
-    if spec.compensate_bias:
-        if corr is None:
-            raise ValueError("bias compensation needs the accumulated corrections")
-        t = _reduction_matrix(spec, np.asarray(known_values, float))
-        corr_red = t @ corr @ np.swapaxes(t, 1, 2)
-        ok = ~rank_deficient
-        if np.any(ok):
-            r = r_aug[ok, :p, :p]
-            zvec = r_aug[ok, :p, p]
-            r_inv = np.linalg.inv(r)
-            g = np.swapaxes(r_inv, 1, 2) @ corr_red[ok, :p, :p] @ r_inv
-            g = 0.5 * (g + np.swapaxes(g, 1, 2))
-            eye = np.eye(p)
-            retained_ok = np.linalg.eigvalsh(eye - g)[:, 0]
-            rhs = zvec - np.einsum("bji,bj->bi", r_inv, corr_red[ok, :p, p])
-            inner = np.linalg.solve(eye - g, rhs[..., None])[..., 0]
-            theta_bc = np.einsum("bij,bj->bi", r_inv, inner)
-            trusted = retained_ok >= spec.trust_threshold
-            # SDs: the plain residual variance over the compensated information A = R^T (I-G) R.
-            dof = np.maximum(n_rows[ok] - p, 1)
-            var = r_aug[ok, p, p] ** 2 / dof
-            a_inv = r_inv @ np.linalg.inv(eye - g) @ np.swapaxes(r_inv, 1, 2)
-            sd_bc = np.sqrt(np.abs(var[:, None] * np.diagonal(a_inv, axis1=1, axis2=2)))
-            idx = np.flatnonzero(ok)[trusted]
-            theta_red[idx] = theta_bc[trusted]
-            sd_red[idx] = sd_bc[trusted]
-            compensated[idx] = True
-            retained[ok] = retained_ok
-        retained[rank_deficient] = 0.0
+    known_values = np.asarray(known_values, dtype=float)
+    if spec.compensate_bias and corr is None:
+        raise ValueError("bias compensation needs the accumulated corrections")
+    if corr is None:
+        corr = np.zeros((batch, spec.n_params + 1, spec.n_params + 1))
+    theta_red, sd_red, sv = np.empty((batch, p)), np.empty((batch, p)), np.empty((batch, p))
+    cond, status = np.empty(batch), np.empty((batch, 2))
+    kernel = _solve_parallel if batch >= PARALLEL_MIN_BATCH else _solve_serial
+    kernel(
+        r_aug, n_rows, np.ascontiguousarray(corr, dtype=float),
+        _reduction_matrix(spec, known_values), spec.compensate_bias, spec.rank_tol,
+        spec.trust_threshold, COND_CAP, theta_red, sd_red, sv, cond, status,
+    )  # fmt: skip
     theta = np.zeros((batch, spec.n_params))
     sd = np.zeros((batch, spec.n_params))
     theta[:, spec.free_idx] = theta_red
     sd[:, spec.free_idx] = sd_red
     theta[:, spec.known_idx] = known_values
-    return Estimate(theta, sd, cond, sv, rank_deficient, n_rows.copy(), compensated, retained)
+    rank_deficient = sv[:, -1] <= spec.rank_tol * sv[:, 0]
+    return Estimate(
+        theta, sd, cond, sv, rank_deficient, n_rows.copy(), status[:, 1] > 0.5, status[:, 0]
+    )
 
 
 def build_rows(spec: EstimatorSpec, dt: float, measured, moment, force=None):
