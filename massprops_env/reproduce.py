@@ -1,0 +1,737 @@
+"""Reproduce Tanygin & Williams (1997): cases 1-4 and 7 (Tables 3-5) and Figs. 1, 3-5.
+
+Every case flies one of the paper's maneuvers from rest on the nominal plant (Table 2) with the
+50 Hz gyro and estimates with the core's batch LSE; nothing here integrates or estimates on its
+own. "d" cases are noise-free; "n" cases add the gyro's 0.1 deg/s white noise, drawn for noise
+seed i from ``np.random.default_rng(i)``, i = 0..N-1 (one generator per body of a batch). The
+paper shows one noise realisation; the noise cases here are reported as the median and the
+10th-90th percentiles over the N seeds.
+
+Errors are the paper's relative parameter errors, eps = |theta - theta_hat| / |theta| x 100 %,
+over the six inertia entries (eps(I)) and the three c.m. coordinates (eps(R)).
+
+A bias-compensated LSE (the core's errors-in-variables correction with the known noise SD, not
+in the paper) is run on cases 4n, 7n, 3n and 1n over the same seeds.
+
+Run ``massprops reproduce --help`` (or ``python -m massprops_env.reproduce --help``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from massprops_env.core.dynamics import kinetic_energy
+from massprops_env.core.estimator import (
+    COND_CAP,
+    Estimate,
+    EstimatorBatch,
+    EstimatorSpec,
+    estimate_batch,
+    relative_error,
+    solve_sqrt_information,
+)
+from massprops_env.core.maneuvers import MANEUVERS
+from massprops_env.core.params import PARAMETER_NAMES, MassProperties
+from massprops_env.core.safer import COMMAND_NAMES, SaferModel, table1_comparison
+from massprops_env.core.simulate import Record, simulate_maneuver
+
+MODEL = SaferModel()
+"""Jets, gyro (50 Hz, 0.1 deg/s) and the nominal plant of Tables 1-2."""
+
+DEFAULT_SEEDS = 200
+CHUNK = 50
+"""Bodies per `estimate_batch` call. The bias compensation keeps a (P+1)^2 correction per row:
+50 bodies x 3200 rows x 10 x 10 x 8 B = 128 MB; all 200 at once would take 512 MB."""
+
+
+# ----------------------------------------------------------------------------------------------
+# The cases and the paper's numbers
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Case:
+    """One of the paper's estimation cases (its "d" and "n" variants share it).
+
+    Attributes:
+        number: the paper's case number.
+        maneuver: key of `MANEUVERS`.
+        data: what data and model the case uses, for the table.
+        spec: what is estimated (the c.m. too in case 7; I23 known in case 3).
+        coast_only: Phi keeps only the rows from the end of the last firing on (the running
+            sums behind y still cover every interval).
+    """
+
+    number: str
+    maneuver: str
+    data: str
+    spec: EstimatorSpec
+    coast_only: bool = False
+
+
+CASES = (
+    Case("1", "single", "single spin-up, all data", EstimatorSpec()),
+    Case("2", "single", "single spin-up, coast only", EstimatorSpec(), coast_only=True),
+    Case("3", "single", "coast only, I23 known", EstimatorSpec(known=("I23",)), coast_only=True),
+    Case("4", "triple", "triple spin-up, all data", EstimatorSpec()),
+    Case("7", "thrusting", "thrusting, inertia + c.m.", EstimatorSpec(estimate_com=True)),
+)
+CASE_NAMES = tuple(f"{case.number}{v}" for case in CASES for v in "dn")
+BIAS_CASES = ("4n", "7n", "3n", "1n")
+"""Noise cases re-estimated with the bias-compensated LSE (3n beyond the issue's list: its plain
+error, 4x the paper's one realisation, is the noise bias)."""
+
+
+def case_of(number: str) -> Case:
+    """The paper's case ``number`` ("1".."4", "7")."""
+    return next(case for case in CASES if case.number == number)
+
+
+FIGURE_CASES = {"single": "1", "triple": "4", "thrusting": "7"}
+"""The case whose estimator draws each maneuver's cond(Phi) curve (Figs. 3-5)."""
+
+
+@dataclass(frozen=True)
+class PaperCase:
+    """One case as the paper reports it (Tables 3-5 and the text).
+
+    Attributes:
+        eps_I: eps(I), %.
+        eps_R: eps(R), % (case 7 only).
+        cond: cond(Phi) as the text prints it (none for cases 4 and 7).
+        sd_I: SDs of [I11 I22 I33 I12 I13 I23], kg m^2; None for a cell the OCR lost.
+        sd_R_cm: SDs of [Rx Ry Rz], cm.
+    """
+
+    eps_I: float
+    eps_R: float | None = None
+    cond: str | None = None
+    sd_I: tuple[float | None, ...] | None = None
+    sd_R_cm: tuple[float, float, float] | None = None
+
+
+# SDs read off the OCR'd Tables 3-5 (symmetric 3x3 SD matrices; each reading was checked by its
+# symmetric repeats). Table 4's cells are garbled: 4n's first column survives in the estimate
+# column, 4d's SD of I11 is lost. Table 5's c.m. SDs carry the same x10^-2 m as the estimates.
+PAPER = {
+    "1d": PaperCase(0.3, None, "~6000", (0.0504, 0.0715, 0.1093, 0.0404, 0.0374, 0.0061)),
+    "1n": PaperCase(32.1, None, "112.04", (0.8986, 1.2131, 2.3871, 0.6728, 0.9300, 0.8250)),
+    "2d": PaperCase(3623.2, None, "88e6", (545.1, 775.5, 1177.2, 440.0, 402.1, 69.1)),
+    "2n": PaperCase(28.2, None, "112.16", (0.9951, 1.4309, 2.1624, 0.8160, 0.7441, 0.1296)),
+    "3d": PaperCase(0.3, None, "25.75", (0.3e-4, 0.5e-4, 0.8e-4, 0.2e-4, 0.4e-4, 0.0)),
+    "3n": PaperCase(0.4, None, "26.05", (0.0664, 0.0998, 0.1784, 0.0416, 0.0751, 0.0)),
+    "4d": PaperCase(0.04, None, None, (None, 0.0150, 0.0154, 0.0155, 0.0442, 0.0258)),
+    "4n": PaperCase(0.7, None, None, (0.5414, 0.5219, 0.3053, 0.3252, 0.6978, 0.2001)),
+    "7d": PaperCase(
+        0.1, 0.04, None, (0.0218, 0.0236, 0.0109, 0.0022, 0.0033, 0.0012), (0.005, 0.019, 0.020)
+    ),
+    "7n": PaperCase(
+        2.6, 2.0, None, (0.6309, 0.6616, 0.3388, 0.0843, 0.1070, 0.1833), (0.40, 0.90, 1.82)
+    ),
+}
+PAPER_SINGULAR_VALUES_2D = "{0.32 0.30 0.26 0.23 0.16 0}"
+"""Singular values of case 2d's regressor in the paper (its text, after Table 3)."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Estimation (all through the core)
+# ----------------------------------------------------------------------------------------------
+
+
+def _bias_spec(spec: EstimatorSpec) -> EstimatorSpec:
+    """``spec`` with the bias compensation for the model's gyro noise."""
+    return dataclasses.replace(spec, compensate_bias=True, noise_sd=MODEL.gyro.noise_sd)
+
+
+def _inputs(case: Case, spec: EstimatorSpec, record: Record):
+    """(moment, force, in_window, known_values) for the estimator, per body.
+
+    Moments are about the c.m. (N m) for the inertia-only model and about the body origin for
+    the full model; known values are the true plants' (kg m^2).
+    """
+    batch, k = record.moment_cm.shape[:2]
+    moment = record.moment_origin if spec.estimate_com else record.moment_cm
+    window = np.ones((batch, k), dtype=bool)
+    if case.coast_only:
+        coast_start, _ = MANEUVERS[case.maneuver].coast_windows()
+        window[:] = record.t[1:] >= coast_start
+    known = np.array(
+        [[plant.theta[spec.names.index(name)] for name in spec.known] for plant in record.plants]
+    ).reshape(batch, len(spec.known))
+    return moment, record.force, window, known
+
+
+def estimate_case(case: Case, record: Record, spec: EstimatorSpec | None = None) -> Estimate:
+    """Batch LSE of every body in ``record`` for ``case`` (``spec`` overrides ``case.spec``)."""
+    spec = spec or case.spec
+    moment, force, window, known = _inputs(case, spec, record)
+    parts = []
+    for start in range(0, len(record.plants), CHUNK):
+        body = slice(start, start + CHUNK)
+        parts.append(
+            estimate_batch(
+                spec,
+                record.dt,
+                record.measured[body],
+                moment[body],
+                force[body],
+                in_window=window[body],
+                known_values=known[body],
+            )
+        )
+    return Estimate(
+        **{
+            f.name: np.concatenate([getattr(p, f.name) for p in parts])
+            for f in dataclasses.fields(Estimate)
+        }
+    )
+
+
+def _errors(
+    estimate: Estimate, plants: Sequence[MassProperties]
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """eps(I) and eps(R) per body, % (eps(R) None without the c.m. in the model)."""
+    truth = np.array([plant.theta for plant in plants])
+    eps_i = relative_error(estimate.theta[:, :6], truth[:, :6])
+    if estimate.theta.shape[1] == 6:
+        return eps_i, None
+    eps_r = relative_error(estimate.theta[:, 6:], truth[:, 6:])
+    return eps_i, eps_r
+
+
+def _spread(values: np.ndarray, key: str) -> dict[str, float]:
+    """{key_median, key_p10, key_p90} of per-seed values."""
+    p10, median, p90 = np.percentile(values, [10, 50, 90])
+    return {f"{key}_median": float(median), f"{key}_p10": float(p10), f"{key}_p90": float(p90)}
+
+
+def _sd_entries(sd: np.ndarray) -> dict[str, list[float] | None]:
+    """SDs of one body (or per-parameter medians) split into inertia (kg m^2) and c.m. (cm)."""
+    return {
+        "sd_I": [float(x) for x in sd[:6]],
+        "sd_R_cm": [float(x) * 100.0 for x in sd[6:]] if sd.size > 6 else None,
+    }
+
+
+def summarise_noise_free(estimate: Estimate, plants: Sequence[MassProperties]) -> dict:
+    """JSON-ready summary of a single noise-free body: eps (%), cond, rank, SDs."""
+    eps_i, eps_r = _errors(estimate, plants)
+    sv = estimate.singular_values[0]
+    return {
+        "eps_I": float(eps_i[0]),
+        "eps_R": None if eps_r is None else float(eps_r[0]),
+        "cond": float(estimate.cond[0]),
+        "rank_deficient": bool(estimate.rank_deficient[0]),
+        "singular_values": [float(x) for x in sv],
+        "smallest_singular_value_ratio": float(sv[-1] / sv[0]),
+        **_sd_entries(estimate.sd[0]),
+    }
+
+
+def summarise_noisy(estimate: Estimate, plants: Sequence[MassProperties]) -> dict:
+    """JSON-ready summary over noise seeds: median and p10/p90 of eps (%) and cond, median SDs."""
+    eps_i, eps_r = _errors(estimate, plants)
+    summary: dict = {**_spread(eps_i, "eps_I")}
+    if eps_r is None:
+        summary.update(eps_R_median=None, eps_R_p10=None, eps_R_p90=None)
+    else:
+        summary.update(_spread(eps_r, "eps_R"))
+    summary.update(_spread(estimate.cond, "cond"))
+    summary.update(
+        n_seeds=len(plants),
+        rank_deficient_fraction=float(np.mean(estimate.rank_deficient)),
+        **{
+            f"{key}_median": value
+            for key, value in _sd_entries(np.median(estimate.sd, axis=0)).items()
+        },
+    )
+    return summary
+
+
+def simulate_records(n_seeds: int) -> dict[str, dict[str, Record]]:
+    """Noise-free (one body) and noisy (``n_seeds`` bodies) records of each maneuver used."""
+    nominal = MODEL.nominal
+    records: dict[str, dict[str, Record]] = {}
+    for name in dict.fromkeys(case.maneuver for case in CASES):
+        rngs = [np.random.default_rng(seed) for seed in range(n_seeds)]
+        records[name] = {
+            "d": simulate_maneuver(MANEUVERS[name], nominal, model=MODEL),
+            "n": simulate_maneuver(MANEUVERS[name], [nominal] * n_seeds, rngs, model=MODEL),
+        }
+    return records
+
+
+def run_reproduction(n_seeds: int = DEFAULT_SEEDS) -> dict:
+    """Every case, the bias-compensated section and Table 1's comparison, JSON-ready.
+
+    Args:
+        n_seeds: noise seeds 0..n_seeds-1 of every noise case.
+
+    Returns:
+        {"cases": {"1d": {eps_I, eps_R, cond, ...}, "1n": {eps_I_median, eps_I_p10, eps_I_p90,
+        eps_R_median, cond_median, n_seeds, ...}, ... all of `CASE_NAMES`},
+        "bias_compensated": {each of `BIAS_CASES`: the noise keys, ratios, trusted, ...},
+        "table1": the rows of `table1_comparison`}: eps in %, SDs in kg m^2 (sd_I) and cm
+        (sd_R_cm), None where a quantity does not apply; no NaN or inf anywhere.
+    """
+    if n_seeds < 1:
+        raise ValueError(f"n_seeds must be at least 1, got {n_seeds}")
+    records = simulate_records(n_seeds)
+    cases: dict[str, dict] = {}
+    bias: dict[str, dict] = {}
+    for case in CASES:
+        clean, noisy = records[case.maneuver]["d"], records[case.maneuver]["n"]
+        cases[f"{case.number}d"] = summarise_noise_free(estimate_case(case, clean), clean.plants)
+        plain = estimate_case(case, noisy)
+        cases[f"{case.number}n"] = summarise_noisy(plain, noisy.plants)
+        if f"{case.number}n" in BIAS_CASES:
+            spec = _bias_spec(case.spec)
+            compensated = estimate_case(case, noisy, spec)
+            bias[f"{case.number}n"] = _summarise_bias(plain, compensated, noisy.plants, spec)
+    return {
+        "cases": {name: cases[name] for name in CASE_NAMES},
+        "bias_compensated": {name: bias[name] for name in BIAS_CASES},
+        "table1": table1_comparison(MODEL),
+    }
+
+
+def _summarise_bias(
+    plain: Estimate, compensated: Estimate, plants: Sequence[MassProperties], spec: EstimatorSpec
+) -> dict:
+    """The compensated estimate's noise summary, plus plain/compensated ratios of median eps."""
+    summary = summarise_noisy(compensated, plants)
+    plain_summary = summarise_noisy(plain, plants)
+    fraction = float(np.mean(compensated.compensated))
+    summary.update(
+        eps_I_plain_median=plain_summary["eps_I_median"],
+        eps_R_plain_median=plain_summary["eps_R_median"],
+        ratio_eps_I=plain_summary["eps_I_median"] / summary["eps_I_median"],
+        ratio_eps_R=(
+            None
+            if summary["eps_R_median"] is None
+            else plain_summary["eps_R_median"] / summary["eps_R_median"]
+        ),
+        compensated_fraction=fraction,
+        trusted=fraction == 1.0,
+        information_retained_median=float(np.median(compensated.information_retained)),
+        trust_threshold=spec.trust_threshold,
+    )
+    return summary
+
+
+# ----------------------------------------------------------------------------------------------
+# The printed table
+# ----------------------------------------------------------------------------------------------
+
+
+def _num(x: float | None) -> str:
+    """One of our numbers in about three significant digits, '–' for none."""
+    if x is None:
+        return "–"
+    if x == 0:
+        return "0"
+    if abs(x) >= 1e5 or abs(x) < 1e-3:
+        return f"{x:.2e}"
+    if abs(x) >= 100:
+        return f"{x:.0f}"
+    return np.format_float_positional(x, precision=3, unique=False, fractional=False, trim="-")
+
+
+def _paper(x: float | str | None) -> str:
+    """One of the paper's numbers as it prints it, '–' for none."""
+    return "–" if x is None else str(x)
+
+
+def _range(summary: dict, key: str) -> str:
+    """'median [p10–p90]' of a noise summary, '–' for none."""
+    if summary[f"{key}_median"] is None:
+        return "–"
+    low, high = _num(summary[f"{key}_p10"]), _num(summary[f"{key}_p90"])
+    return f"{_num(summary[f'{key}_median'])} [{low}–{high}]"
+
+
+def _grid(rows: list[list[str]], header_rows: int = 1) -> str:
+    """Left-aligned monospace columns with a rule under the header rows."""
+    widths = [max(len(cell) for cell in column) for column in zip(*rows, strict=True)]
+    lines = [
+        "  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=True)).rstrip()
+        for row in rows
+    ]
+    rule = "-" * max(len(line) for line in lines)
+    return "\n".join([*lines[:header_rows], rule, *lines[header_rows:]])
+
+
+def _vector(v: Sequence[float] | None) -> str:
+    """A moment (N m) to four decimals, '–' for none."""
+    return "–" if v is None else "(" + ", ".join(f"{round(x, 4) + 0.0:7.4f}" for x in v) + ")"
+
+
+def _main_table(results: dict) -> str:
+    rows = [
+        ["case", "data", "eps(I) %", "", "eps(R) %", "", "cond(Phi)", ""],
+        ["", "", "ours", "paper", "ours", "paper", "ours", "paper"],
+    ]
+    for case in CASES:
+        for variant in "dn":
+            name = f"{case.number}{variant}"
+            ours, paper = results["cases"][name], PAPER[name]
+            if variant == "d":
+                eps_i, eps_r, cond = _num(ours["eps_I"]), _num(ours["eps_R"]), _num(ours["cond"])
+                if ours["rank_deficient"]:
+                    eps_i = "meaningless (rank-deficient)"
+            else:
+                eps_i, eps_r, cond = (_range(ours, key) for key in ("eps_I", "eps_R", "cond"))
+            rows.append(
+                [
+                    name,
+                    case.data if variant == "d" else "",
+                    eps_i,
+                    _paper(paper.eps_I),
+                    eps_r,
+                    _paper(paper.eps_R),
+                    cond,
+                    _paper(paper.cond),
+                ]
+            )
+    return _grid(rows, header_rows=2)
+
+
+def _rank_note(results: dict) -> str:
+    d2 = results["cases"]["2d"]
+    sv = np.array(d2["singular_values"])
+    state = "rank-deficient" if d2["rank_deficient"] else "NOT rank-deficient (unexpected)"
+    ours = " ".join(_num(x) for x in sv / sv[0])
+    return (
+        f"2d: Phi is {state}: smallest / largest singular value "
+        f"{_num(d2['smallest_singular_value_ratio'])} (rank tolerance "
+        f"{case_of('2').spec.rank_tol:g}).\n"
+        f"    Singular values over the largest, ours: {{{ours}}};\n"
+        f"    paper (absolute): {PAPER_SINGULAR_VALUES_2D}.\n"
+        "    On a torque-free coast w stays on both the energy and the momentum ellipsoid, so\n"
+        "    w^T (I^2 - (H^2 / 2T) I) w = 0 at every sample: a null vector of Phi. The estimate\n"
+        "    comes from integration error alone and is meaningless (the paper's: 3623 %);\n"
+        "    knowing I23 (case 3) removes the null direction."
+    )
+
+
+def _sd_table(results: dict) -> str:
+    units = ("kg m^2",) * 6 + ("cm",) * 3
+    names = [f"{n} {u}" for n, u in zip(PARAMETER_NAMES, units, strict=True)]
+    rows = [["case", "", *names]]
+    for name in CASE_NAMES:
+        ours, paper = results["cases"][name], PAPER[name]
+        known = case_of(name[0]).spec.known
+        suffix, label = ("", "ours") if name.endswith("d") else ("_median", "ours (median)")
+        sd_i, sd_r = ours[f"sd_I{suffix}"], ours[f"sd_R_cm{suffix}"]
+        cells = [
+            "known" if n in known else _num(x) for n, x in zip(PARAMETER_NAMES, sd_i, strict=False)
+        ]
+        rows.append([name, label, *cells, *(_num(x) for x in sd_r or [None] * 3)])
+        if paper.sd_I is not None:
+            cells = [_paper(x) for x in (*paper.sd_I, *(paper.sd_R_cm or [None] * 3))]
+            rows.append(["", "paper", *cells])
+    return _grid(rows)
+
+
+def _bias_table(results: dict) -> str:
+    rows = [
+        ["case", "eps(I) %", "", "", "eps(R) %", "", "", "compensated"],
+        ["", "plain", "compensated", "plain/comp", "plain", "compensated", "plain/comp", "seeds"],
+    ]
+    notes = []
+    for name in BIAS_CASES:
+        b, plain = results["bias_compensated"][name], results["cases"][name]
+        seeds = f"{round(b['compensated_fraction'] * b['n_seeds'])}/{b['n_seeds']}"
+        if b["compensated_fraction"] == 0.0:
+            cells = ["untrusted", "–", _range(plain, "eps_R"), "–", "–"]
+            notes.append(
+                f"{name}: untrusted: noise supplies the excitation, plain LSE reported "
+                f"(information retained:\n    median {_num(b['information_retained_median'])}"
+                f" < trust threshold {b['trust_threshold']:g})."
+            )
+        else:
+            ratio_r = "–" if b["ratio_eps_R"] is None else f"{b['ratio_eps_R']:.1f}x"
+            cells = [_range(b, "eps_I"), f"{b['ratio_eps_I']:.1f}x", _range(plain, "eps_R")]
+            cells += [_range(b, "eps_R"), ratio_r]
+        rows.append([name, _range(plain, "eps_I"), *cells, seeds])
+    return "\n".join([_grid(rows, header_rows=2), *notes])
+
+
+def _table1(results: dict) -> str:
+    rows = [["command", "about c.m.: model", "paper", "about origin: model", "paper"]]
+    cm_diff, origin_diff = 0.0, 0.0
+    for row in results["table1"]:
+        cm_diff = max(cm_diff, *np.abs(np.subtract(row["cm_model"], row["cm_paper"])))
+        if row["origin_paper"] is not None:
+            diff = np.abs(np.subtract(row["origin_model"], row["origin_paper"]))
+            origin_diff = max(origin_diff, *diff)
+        rows.append(
+            [
+                row["command"],
+                _vector(row["cm_model"]),
+                _vector(row["cm_paper"]),
+                _vector(row["origin_model"]),
+                _vector(row["origin_paper"]) if row["origin_paper"] else "– (none or garbled)",
+            ]
+        )
+    match = "exactly" if cm_diff < 1e-12 else "only to within"
+    note = (
+        f"About the c.m. the model matches Table 1 {match} (max |model - paper| "
+        f"{_num(float(cm_diff))} N m); about the origin it\ndiffers (by up to "
+        f"{float(origin_diff):.4f} N m): Table 1's origin moments do not fit its c.m. moments "
+        "with Table 2's c.m.,\nand the model keeps the c.m. moments, which drive the dynamics."
+    )
+    return "\n".join([_grid(rows), note])
+
+
+def format_table(results: dict) -> str:
+    """The reproduction as plain monospace text (also fit for a Markdown code block)."""
+    n_seeds = results["cases"]["1n"]["n_seeds"]
+    return "\n\n".join(
+        [
+            "Tanygin & Williams (1997), cases 1-4 and 7: this reproduction beside the paper.\n"
+            "Nominal plant (Table 2) from rest, gyro 50 Hz. d = noise-free; n = 0.1 deg/s noise, "
+            f"median [p10–p90] over {n_seeds} seeds\n(the paper shows one realisation). "
+            "eps = |theta - theta_hat| / |theta| x 100 %.",
+            _main_table(results),
+            _rank_note(results),
+            "Parameter SDs (ours from the residuals: noise-free, they measure integration and "
+            "round-off alone;\nthe paper's from Tables 3-5, where 4d's I11 cell is lost)",
+            _sd_table(results),
+            "Bias-compensated LSE (beyond the paper: errors-in-variables correction for the known "
+            f"0.1 deg/s noise), {n_seeds} seeds",
+            _bias_table(results),
+            "SAFER model vs Table 1 (moments, N m)",
+            _table1(results),
+        ]
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# Figures
+# ----------------------------------------------------------------------------------------------
+
+
+def cond_history(case: Case, record: Record) -> tuple[np.ndarray, np.ndarray]:
+    """cond(Phi) after every sample (B, K) and whether Phi was full rank then (B, K).
+
+    The incremental estimator records R_aug after each sample; solving that history as one
+    batch gives cond at every prefix (`COND_CAP` while Phi is rank-deficient).
+    """
+    spec = case.spec
+    moment, force, window, known = _inputs(case, spec, record)
+    batch, k = window.shape
+    estimator = EstimatorBatch(spec, batch, record.dt, record.measured[:, 0], known)
+    history = estimator.update(record.measured[:, 1:], moment, force, window, record=True)
+    n_red = history.shape[-1]
+    prefix = solve_sqrt_information(
+        spec,
+        history.reshape(batch * k, n_red, n_red),
+        np.cumsum(window, axis=1).reshape(-1),
+        known_values=np.repeat(known, k, axis=0),
+    )
+    full_rank = ~prefix.rank_deficient & (prefix.cond < COND_CAP)
+    return prefix.cond.reshape(batch, k), full_rank.reshape(batch, k)
+
+
+def _figure(figsize: tuple[float, float]):
+    """A matplotlib Figure drawn by the Agg backend (imported here: only --figures needs it)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def write_figures(directory: str | Path, seed: int = 0) -> list[Path]:
+    """Write the paper's Figs. 3-5 (rates and cond(Phi)) and Fig. 1 (polhodes) as PNGs.
+
+    Each maneuver is flown noise-free and with one noise realisation (noise seed ``seed``);
+    cond(Phi) is that of the maneuver's case in `FIGURE_CASES`, drawn from the sample on which
+    Phi first has full rank.
+
+    Returns:
+        the files written: rates_cond_{single,triple,thrusting}.png and polhode.png in
+        ``directory`` (created if needed).
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    nominal = MODEL.nominal
+    written: list[Path] = []
+    records: dict[str, dict[str, Record]] = {}
+    for name, number in FIGURE_CASES.items():
+        maneuver = MANEUVERS[name]
+        records[name] = {
+            "noise-free": simulate_maneuver(maneuver, nominal, model=MODEL),
+            "noisy": simulate_maneuver(
+                maneuver, nominal, [np.random.default_rng(seed)], model=MODEL
+            ),
+        }
+        clean, noisy = records[name]["noise-free"], records[name]["noisy"]
+        fig = _figure((9, 7))
+        rates_ax, cond_ax = fig.subplots(2, 1, sharex=True)
+        for i, axis in enumerate("xyz"):
+            color = f"C{i}"
+            rates_ax.plot(noisy.t, np.rad2deg(noisy.measured[0, :, i]), ",", color=color)
+            rates_ax.plot(clean.t, np.rad2deg(clean.true_rates[0, :, i]), color=color, label=axis)
+        for j, segment in enumerate(maneuver.segments):
+            for ax in (rates_ax, cond_ax):
+                ax.axvspan(segment.start, segment.stop, color=("0.88", "0.94")[j % 2], zorder=0)
+            rates_ax.text(
+                (segment.start + segment.stop) / 2,
+                1.0,
+                segment.command,
+                transform=rates_ax.get_xaxis_transform(),
+                ha="center",
+                va="bottom",
+                fontsize=7,
+            )
+        rates_ax.set_ylabel("body rate, deg/s")
+        rates_ax.legend(fontsize=8, title="lines: true, dots: measured", title_fontsize=8)
+        for label, record in records[name].items():
+            cond, full_rank = cond_history(case_of(number), record)
+            cond_ax.plot(record.t[1:], np.where(full_rank[0], cond[0], np.nan), label=label)
+        cond_ax.set_yscale("log")
+        cond_ax.set_xlabel("time, s")
+        cond_ax.set_ylabel("cond(Phi)")
+        cond_ax.legend(fontsize=8)
+        fig.suptitle(f"{maneuver.name}: rates and cond(Phi) of case {number} (noise seed {seed})")
+        path = directory / f"rates_cond_{name}.png"
+        fig.savefig(path, dpi=110)
+        written.append(path)
+    path = directory / "polhode.png"
+    _polhode_figure({name: records[name] for name in ("single", "triple")}).savefig(path, dpi=110)
+    written.append(path)
+    return written
+
+
+def _polhode_figure(records: dict[str, dict[str, Record]]):
+    """Fig. 1: coast polhodes v = w / sqrt(2 T_r) on the normalized energy ellipsoid v^T I v = 1.
+
+    T_r = 1/2 w^T I w (J) with the true I (kg m^2) and the measured w (rad/s), so v is in
+    kg^-1/2 m^-1 and every measured sample lies on the ellipsoid (noise scatters it along it).
+    """
+    inertia = MODEL.nominal.inertia
+    fig = _figure((8, 7))
+    ax = fig.add_subplot(projection="3d")
+    # The ellipsoid's points: v = Q diag(lambda)^-1/2 u for unit u, with I = Q diag(lambda) Q^T.
+    moments, axes = np.linalg.eigh(inertia)
+    lon, colat = np.meshgrid(np.linspace(0, 2 * np.pi, 37), np.linspace(0, np.pi, 19))
+    sphere = np.stack([np.cos(lon) * np.sin(colat), np.sin(lon) * np.sin(colat), np.cos(colat)])
+    ellipsoid = np.einsum("ij,j...->i...", axes / np.sqrt(moments), sphere)
+    ax.plot_wireframe(*ellipsoid, color="0.75", linewidth=0.4)
+    coast = COMMAND_NAMES.index("coast")
+    for color, (name, pair) in zip(("C0", "C3"), records.items(), strict=True):
+        for label, record in pair.items():
+            rates = record.measured[0, 1:]
+            energy = kinetic_energy(rates, inertia)
+            on_coast = (record.command == coast) & (energy > 0)
+            v = rates / np.sqrt(2.0 * np.where(on_coast, energy, 1.0))[:, None]
+            # One curve per coast (the triple spin-up has three).
+            runs = np.split(np.arange(on_coast.size), np.flatnonzero(np.diff(on_coast)) + 1)
+            for j, run in enumerate(run for run in runs if on_coast[run[0]]):
+                style = (
+                    {"linewidth": 1.5}
+                    if label == "noise-free"
+                    else {"linestyle": "none", "marker": ".", "markersize": 1, "alpha": 0.4}
+                )
+                if j == 0:
+                    style["label"] = f"{MANEUVERS[name].name}, {label}"
+                ax.plot(*v[run].T, color=color, **style)
+    reach = 1.05 / np.sqrt(moments[0])
+    ax.set(xlim=(-reach, reach), ylim=(-reach, reach), zlim=(-reach, reach))
+    ax.set_box_aspect((1, 1, 1))
+    ax.set(xlabel="vx", ylabel="vy", zlabel="vz")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title("Coast polhodes on the normalized energy ellipsoid v^T I v = 1")
+    return fig
+
+
+# ----------------------------------------------------------------------------------------------
+# Command line
+# ----------------------------------------------------------------------------------------------
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description=(
+            "Reproduce Tanygin & Williams (1997), cases 1-4 and 7 (Tables 3-5): print each "
+            "case's eps(I), eps(R), cond(Phi) and parameter SDs beside the paper's, a "
+            "bias-compensated LSE section and the model's Table 1 comparison."
+        ),
+    )
+    parser.add_argument(
+        "--seeds",
+        type=_positive_int,
+        default=DEFAULT_SEEDS,
+        metavar="N",
+        help=f"noise seeds 0..N-1 per noise case (default {DEFAULT_SEEDS})",
+    )
+    parser.add_argument("--json", type=Path, metavar="PATH", help="also write the results as JSON")
+    parser.add_argument(
+        "--figures",
+        type=Path,
+        metavar="DIR",
+        help="also write Figs. 1 and 3-5 as PNGs to DIR (created if needed)",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None, prog: str = "massprops reproduce") -> int:
+    """Run the reproduction and print the table.
+
+    Returns:
+        the exit code: 0, or 1 if writing an output fails (bad arguments exit with 2).
+    """
+    parser = _parser(prog)
+    args = parser.parse_args(argv)
+    # Check the output locations before the run, so that a bad path costs no time.
+    if args.json is not None:
+        if args.json.is_dir():
+            parser.error(f"--json {args.json}: is a directory, expected a file path")
+        try:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            parser.error(f"--json {args.json}: cannot create its directory: {error}")
+    if args.figures is not None:
+        try:
+            args.figures.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            parser.error(f"--figures {args.figures}: cannot create the directory: {error}")
+    results = run_reproduction(args.seeds)
+    print(format_table(results))
+    try:
+        if args.json is not None:
+            args.json.write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
+            print(f"\nwrote {args.json}")
+        if args.figures is not None:
+            for path in write_figures(args.figures):
+                print(f"wrote {path}")
+    except OSError as error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

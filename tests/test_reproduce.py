@@ -1,0 +1,209 @@
+"""`massprops reproduce`: the paper's targets, the JSON contract, the CLI and the figures."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from massprops_env.reproduce import BIAS_CASES, CASE_NAMES, format_table, main, run_reproduction
+
+NOISE_FREE_KEYS = {"eps_I": float, "eps_R": (float, type(None)), "cond": float}
+NOISE_KEYS = {
+    "eps_I_median": float,
+    "eps_I_p10": float,
+    "eps_I_p90": float,
+    "eps_R_median": (float, type(None)),
+    "cond_median": float,
+    "n_seeds": int,
+}
+
+
+@pytest.fixture(scope="module")
+def results():
+    return run_reproduction(n_seeds=200)
+
+
+def _case(results, name):
+    return results["cases"][name]
+
+
+# -- the paper's targets ---------------------------------------------------------------------
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("name", "paper_eps"), [("1d", 0.3), ("3d", 0.3), ("4d", 0.04), ("7d", 0.1)]
+)
+def test_noise_free_inertia_error_is_at_most_the_papers(results, name, paper_eps):
+    assert _case(results, name)["eps_I"] <= paper_eps
+
+
+@pytest.mark.slow
+def test_noise_free_thrusting_recovers_the_com_at_least_as_well_as_the_paper(results):
+    assert _case(results, "7d")["eps_R"] <= 0.04  # Table 5
+
+
+@pytest.mark.slow
+def test_coast_only_noise_free_case_is_reported_rank_deficient(results):
+    case = _case(results, "2d")
+    assert case["rank_deficient"]
+    assert case["smallest_singular_value_ratio"] < 1e-7
+    assert "meaningless (rank-deficient)" in format_table(results)
+    for name in ("1d", "3d", "4d", "7d"):
+        assert not _case(results, name)["rank_deficient"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("name", "key", "paper", "tolerance"),
+    [
+        ("1d", "cond", 6000.0, 0.25),  # the text: "from 6000 to 88e6"
+        ("3d", "cond", 25.75, 0.10),
+        ("1n", "cond_median", 112.04, 0.10),
+    ],
+)
+def test_condition_numbers_are_near_the_papers(results, name, key, paper, tolerance):
+    assert abs(_case(results, name)[key] / paper - 1.0) <= tolerance
+
+
+@pytest.mark.slow
+def test_noise_medians_meet_the_targets(results):
+    for name in ("1n", "2n"):  # biased by the noise that supplies the excitation
+        assert 20.0 <= _case(results, name)["eps_I_median"] <= 50.0
+    assert _case(results, "3n")["eps_I_median"] <= 3.0
+    assert _case(results, "4n")["eps_I_median"] <= 1.5
+    assert _case(results, "7n")["eps_I_median"] <= 5.0
+    assert _case(results, "7n")["eps_R_median"] <= 5.0
+
+
+@pytest.mark.slow
+def test_bias_compensation_cuts_thrusting_errors_fivefold_and_does_not_hurt_triple(results):
+    bias = results["bias_compensated"]
+    assert bias["7n"]["n_seeds"] >= 200 and bias["7n"]["trusted"] and bias["4n"]["trusted"]
+    plain_7n = _case(results, "7n")
+    assert bias["7n"]["eps_I_median"] * 5 <= plain_7n["eps_I_median"]
+    assert bias["7n"]["eps_R_median"] * 5 <= plain_7n["eps_R_median"]
+    assert bias["7n"]["ratio_eps_I"] >= 5 and bias["7n"]["ratio_eps_R"] >= 5
+    assert bias["4n"]["eps_I_median"] <= _case(results, "4n")["eps_I_median"]
+    assert bias["3n"]["trusted"] and bias["3n"]["ratio_eps_I"] > 1.0
+
+
+@pytest.mark.slow
+def test_single_spin_up_compensation_is_flagged_untrusted(results):
+    one = results["bias_compensated"]["1n"]
+    assert not one["trusted"] and one["compensated_fraction"] == 0.0
+    assert one["information_retained_median"] < one["trust_threshold"]
+    assert one["eps_I_median"] == _case(results, "1n")["eps_I_median"]  # plain LSE reported
+    assert "untrusted: noise supplies the excitation, plain LSE reported" in format_table(results)
+
+
+@pytest.mark.slow
+def test_table_prints_every_case_beside_the_paper(results):
+    table = format_table(results)
+    lines = table.splitlines()
+    for name in CASE_NAMES:
+        assert any(line.startswith(f"{name} ") for line in lines), name
+    for paper_value in ("~6000", "112.04", "88e6", "112.16", "25.75", "26.05", "3623.2"):
+        assert paper_value in table
+    assert "matches Table 1 exactly" in table
+    assert "about the origin it\ndiffers" in table
+    rows = [row for row in results["table1"] if row["origin_paper"] is not None]
+    assert rows and all(row["cm_model"] == pytest.approx(row["cm_paper"]) for row in rows)
+    assert any(row["origin_model"] != pytest.approx(row["origin_paper"], abs=1e-3) for row in rows)
+
+
+# -- JSON and CLI ----------------------------------------------------------------------------
+
+
+def _assert_finite(value, where="json"):
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _assert_finite(item, f"{where}.{key}")
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _assert_finite(item, f"{where}[{i}]")
+    elif isinstance(value, float):
+        assert math.isfinite(value), where
+
+
+def _assert_types(entry, keys, where):
+    for key, kind in keys.items():
+        assert key in entry, f"{where} lacks {key}"
+        assert isinstance(entry[key], kind) and not isinstance(entry[key], bool), (where, key)
+
+
+@pytest.mark.slow
+def test_json_has_the_required_structure_and_the_same_numbers(tmp_path, results, capsys):
+    path = tmp_path / "not" / "yet" / "there" / "results.json"
+    assert main(["--json", str(path)]) == 0
+    assert "1d " in capsys.readouterr().out
+    text = path.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    data = json.loads(text)
+    assert set(data["cases"]) == set(CASE_NAMES)
+    for name in CASE_NAMES:
+        keys = NOISE_FREE_KEYS if name.endswith("d") else NOISE_KEYS
+        _assert_types(data["cases"][name], keys, name)
+    assert {"4n", "7n"} <= set(data["bias_compensated"]) == set(BIAS_CASES)
+    for name in BIAS_CASES:
+        _assert_types(data["bias_compensated"][name], NOISE_KEYS, f"bias {name}")
+    assert isinstance(data["cases"]["7d"]["eps_R"], float)
+    assert isinstance(data["cases"]["7n"]["eps_R_median"], float)
+    assert data["cases"]["1d"]["eps_R"] is None and data["cases"]["1n"]["eps_R_median"] is None
+    assert data["cases"]["1n"]["n_seeds"] == 200
+    _assert_finite(data)
+    assert data == results  # the JSON holds exactly the numbers run_reproduction returns
+
+
+@pytest.mark.parametrize("seeds", ["0", "-3", "many"])
+def test_bad_seed_count_is_an_argparse_error_naming_seeds(seeds, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--seeds", seeds])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "--seeds" in err and "positive integer" in err and "Traceback" not in err
+
+
+def test_json_path_that_cannot_be_created_is_a_clear_error(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--seeds", "1", "--json", str(blocker / "results.json")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "--json" in err and "cannot create" in err
+
+
+def test_same_seeds_give_the_same_numbers():
+    assert run_reproduction(n_seeds=5) == run_reproduction(n_seeds=5)
+
+
+def test_figures_are_written_as_pngs(tmp_path, capsys):
+    directory = tmp_path / "figures" / "new"
+    assert main(["--seeds", "2", "--figures", str(directory)]) == 0
+    capsys.readouterr()
+    names = {"rates_cond_single.png", "rates_cond_triple.png", "rates_cond_thrusting.png"}
+    names.add("polhode.png")
+    assert {p.name for p in directory.iterdir()} == names
+    for name in names:
+        data = (directory / name).read_bytes()
+        assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 10_000, name
+
+
+def test_module_help_runs_and_plain_import_leaves_matplotlib_out():
+    help_run = subprocess.run(
+        [sys.executable, "-m", "massprops_env.reproduce", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert help_run.returncode == 0, help_run.stderr
+    assert "--seeds" in help_run.stdout and "--json" in help_run.stdout
+    assert "--figures" in help_run.stdout
+    check = "import sys, massprops_env.reproduce; print('matplotlib' in sys.modules)"
+    imported = subprocess.run(
+        [sys.executable, "-c", check], capture_output=True, text=True, timeout=120
+    )
+    assert imported.stdout.strip() == "False", imported.stderr
