@@ -47,10 +47,6 @@ MODEL = SaferModel()
 """Jets, gyro (50 Hz, 0.1 deg/s) and the nominal plant of Tables 1-2."""
 
 DEFAULT_SEEDS = 200
-CHUNK = 50
-"""Bodies per `estimate_batch` call. The bias compensation keeps a (P+1)^2 correction per row:
-50 bodies x 3200 rows x 10 x 10 x 8 B = 128 MB; all 200 at once would take 512 MB."""
-
 
 # ----------------------------------------------------------------------------------------------
 # The cases and the paper's numbers
@@ -173,25 +169,8 @@ def estimate_case(case: Case, record: Record, spec: EstimatorSpec | None = None)
     """Batch LSE of every body in ``record`` for ``case`` (``spec`` overrides ``case.spec``)."""
     spec = spec or case.spec
     moment, force, window, known = _inputs(case, spec, record)
-    parts = []
-    for start in range(0, len(record.plants), CHUNK):
-        body = slice(start, start + CHUNK)
-        parts.append(
-            estimate_batch(
-                spec,
-                record.dt,
-                record.measured[body],
-                moment[body],
-                force[body],
-                in_window=window[body],
-                known_values=known[body],
-            )
-        )
-    return Estimate(
-        **{
-            f.name: np.concatenate([getattr(p, f.name) for p in parts])
-            for f in dataclasses.fields(Estimate)
-        }
+    return estimate_batch(
+        spec, record.dt, record.measured, moment, force, in_window=window, known_values=known
     )
 
 

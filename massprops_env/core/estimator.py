@@ -63,8 +63,9 @@ _CHI_COEFFS = np.array([0.5, 0.5, 0.5, 1.0, 1.0, 1.0])
 RANK_TOL = 1e-7
 """Singular values below RANK_TOL x the largest count as zero (numerical rank of Phi).
 
-Noise-free coast-only data (case 2d), whose exact Phi is rank-deficient, gives about 1e-10
-here (integration error); the weakest full-rank case of the paper (1d) about 1.7e-4.
+Noise-free coast-only data (case 2d), whose exact Phi is rank-deficient, gives about 5e-16
+here (RK4 keeps energy and momentum, hence the null vector, to round-off); the weakest
+full-rank case of the paper (1d) about 1.9e-4.
 """
 COND_CAP = 1e16
 """cond(Phi) of a rank-deficient or empty regressor is reported as this (never inf or NaN)."""
@@ -103,11 +104,11 @@ def _hermite(x, n, s):
 
 
 @njit(cache=True)
-def _advance_row(w_prev, w, moment, force, dt, estimate_com, lin, g, g_prev, q, z):
+def _advance_row(w_prev, w, moment, force, dt, estimate_com, compensate, lin, g, g_prev, q, z):
     """Advance the running sums over one sample interval and write the row z_k = [chi, L].
 
-    Also advances Q = sum over past samples of their noise coefficients' outer products (for
-    the bias compensation): sample k-1's coefficient in L is (dt/2) (G_{k-1} + G_k).
+    With ``compensate``, also advances Q = sum over past samples of their noise coefficients'
+    outer products: sample k-1's coefficient in L is (dt/2) (G_{k-1} + G_k).
     """
     n_lin = lin.shape[0]
     _linear_coefficients(moment, force, estimate_com, g)
@@ -115,18 +116,21 @@ def _advance_row(w_prev, w, moment, force, dt, estimate_com, lin, g, g_prev, q, 
     s0, s1, s2 = w_prev[0] + w[0], w_prev[1] + w[1], w_prev[2] + w[2]
     for l in range(n_lin):
         lin[l] += half * (g[l, 0] * s0 + g[l, 1] * s1 + g[l, 2] * s2)
-    for l in range(n_lin):
-        for m in range(n_lin):
-            acc = 0.0
+    if compensate:
+        for l in range(n_lin):
+            for m in range(n_lin):
+                acc = 0.0
+                for c in range(3):
+                    acc += (g_prev[l, c] + g[l, c]) * (g_prev[m, c] + g[m, c])
+                q[l, m] += half * half * acc
+        for l in range(n_lin):
             for c in range(3):
-                acc += (g_prev[l, c] + g[l, c]) * (g_prev[m, c] + g[m, c])
-            q[l, m] += half * half * acc
+                g_prev[l, c] = g[l, c]
     x, y_, zz = w[0], w[1], w[2]
     z[0], z[1], z[2] = 0.5 * x * x, 0.5 * y_ * y_, 0.5 * zz * zz
     z[3], z[4], z[5] = x * y_, x * zz, y_ * zz
     for l in range(n_lin):
         z[6 + l] = lin[l]
-    g_prev[:, :] = g
 
 
 @njit(cache=True)
@@ -198,7 +202,7 @@ def givens_fold(r, row):
         if b == 0.0:
             continue
         a = r[i, i]
-        rad = np.hypot(a, b)
+        rad = np.sqrt(a * a + b * b)  # no overflow risk at these magnitudes; hypot is slower
         c, s = a / rad, b / rad
         r[i, i] = rad
         for j in range(i + 1, n):
@@ -207,6 +211,27 @@ def givens_fold(r, row):
             r[i, j] = c * rij + s * rj
             row[j] = c * rj - s * rij
         row[i] = 0.0
+
+
+@njit(cache=True)
+def fold_sample(
+    w, moment, force, use_row, dt, estimate_com, free_idx, known_idx, known_val, noise_var,
+    compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, z, zr, g,
+):  # fmt: skip
+    """Fold one gyro sample ``w`` (3,) into a body's estimator state.
+
+    ``moment``, ``force`` (3,) were held over the interval that ends at this sample;
+    ``use_row`` says whether its row enters Phi (the sums run either way). ``z``, ``zr``,
+    ``g`` are scratch arrays of sizes P+1, p+1 and (nL, 3).
+    """
+    _advance_row(w_prev, w, moment, force, dt, estimate_com, compensate, lin, g, g_prev, q, z)
+    if use_row:
+        _reduce_row(z, free_idx, known_idx, known_val, zr)
+        givens_fold(r_aug, zr)
+        n_rows[0] += 1
+        if compensate:
+            _add_correction(w, z, g, q, dt, noise_var, chi_exp, chi_coef, corr)
+    w_prev[0], w_prev[1], w_prev[2] = w[0], w[1], w[2]
 
 
 @njit(cache=True)
@@ -221,15 +246,11 @@ def _update_body(
     g = np.empty((n_lin, 3))
     record = history.shape[0] > 0
     for k in range(measured.shape[0]):
-        w = measured[k]
-        _advance_row(w_prev, w, moment[k], force[k], dt, estimate_com, lin, g, g_prev, q, z)
-        if in_window[k]:
-            _reduce_row(z, free_idx, known_idx, known_val, zr)
-            givens_fold(r_aug, zr)
-            n_rows[0] += 1
-            if compensate:
-                _add_correction(w, z, g, q, dt, noise_var, chi_exp, chi_coef, corr)
-        w_prev[:] = w
+        fold_sample(
+            measured[k], moment[k], force[k], in_window[k], dt, estimate_com, free_idx,
+            known_idx, known_val, noise_var, compensate, chi_exp, chi_coef, w_prev, lin,
+            g_prev, q, r_aug, corr, n_rows, z, zr, g,
+        )  # fmt: skip
         if record:
             history[k] = r_aug
 
@@ -262,20 +283,20 @@ def _update_serial(
 
 @njit(cache=True)
 def _build_rows_body(
-    measured, moment, force, dt, estimate_com, noise_var, compensate, chi_exp, chi_coef,
-    w_prev, lin, g_prev, q, rows, corr_rows,
+    measured, moment, force, in_window, dt, estimate_com, noise_var, compensate, chi_exp,
+    chi_coef, w_prev, lin, g_prev, q, rows, corr,
 ):  # fmt: skip
     n_lin = lin.shape[0]
     g = np.empty((n_lin, 3))
     for k in range(measured.shape[0]):
+        w = measured[k]
         _advance_row(
-            w_prev, measured[k], moment[k], force[k], dt, estimate_com, lin, g, g_prev, q, rows[k]
-        )
-        if compensate:
-            _add_correction(
-                measured[k], rows[k], g, q, dt, noise_var, chi_exp, chi_coef, corr_rows[k]
-            )
-        w_prev[:] = measured[k]
+            w_prev, w, moment[k], force[k], dt, estimate_com, compensate, lin, g, g_prev, q,
+            rows[k],
+        )  # fmt: skip
+        if compensate and in_window[k]:
+            _add_correction(w, rows[k], g, q, dt, noise_var, chi_exp, chi_coef, corr)
+        w_prev[:] = w
 
 
 @njit(cache=True)
@@ -448,7 +469,9 @@ class Estimate:
         rank_deficient: numerical rank below p at `RANK_TOL` (B,).
         n_rows: rows in Phi (B,).
         compensated: the bias-compensated estimate is the one in ``theta`` (B,).
-        information_retained: smallest eigenvalue of I - G (1 without compensation) (B,).
+        information_retained: smallest eigenvalue of I - G, the share of the weakest
+            direction's measured information left after compensation; negative where the
+            noise accounts for all of it; 1 without compensation, 0 if rank-deficient (B,).
     """
 
     theta: np.ndarray
@@ -612,16 +635,19 @@ def solve_sqrt_information(
     )
 
 
-def build_rows(spec: EstimatorSpec, dt: float, measured, moment, force=None):
+def build_rows(spec: EstimatorSpec, dt: float, measured, moment, force=None, in_window=None):
     """The full regressor rows z_k = [chi_k, L_k] of one record per body, by the shared kernel.
 
     Args:
         measured: gyro samples at t_0..t_K, rad/s (B, K+1, 3).
         moment, force: held over each of the K intervals (B, K, 3).
+        in_window: rows that enter Phi (B, K) bool, all by default (every row is returned;
+            the window decides which rows' noise bias is summed).
 
     Returns:
-        rows (B, K, P+1) (last column y) and, with ``spec.compensate_bias``, each row's noise
-        bias of z z^T (B, K, P+1, P+1), else None.
+        rows (B, K, P+1) (last column y), the window (B, K) and, with
+        ``spec.compensate_bias``, the noise bias of sum z z^T over the window's rows
+        (B, P+1, P+1), else None.
     """
     measured = _checked(measured, (None, None, 3), "measured")
     batch, k = measured.shape[0], measured.shape[1] - 1
@@ -629,17 +655,21 @@ def build_rows(spec: EstimatorSpec, dt: float, measured, moment, force=None):
         raise ValueError("measured must hold the start sample and at least one more")
     moment = _checked(moment, (batch, k, 3), "moment")
     force = np.zeros_like(moment) if force is None else _checked(force, (batch, k, 3), "force")
+    window = np.ones((batch, k), bool) if in_window is None else np.asarray(in_window, bool)
+    if window.shape != (batch, k):
+        raise ValueError(f"in_window must have shape {(batch, k)}, got {window.shape}")
+    window = np.ascontiguousarray(window)
     n_lin = spec.n_lin
     rows = np.zeros((batch, k, 6 + n_lin))
-    corr_rows = np.zeros((batch, k if spec.compensate_bias else 0, 6 + n_lin, 6 + n_lin))
+    corr = np.zeros((batch, 6 + n_lin, 6 + n_lin))
     for b in range(batch):
         _build_rows_body(
-            measured[b, 1:], moment[b], force[b], float(dt), spec.estimate_com,
+            measured[b, 1:], moment[b], force[b], window[b], float(dt), spec.estimate_com,
             spec.noise_sd**2, spec.compensate_bias, _CHI_EXPONENTS, _CHI_COEFFS,
             measured[b, 0].copy(), np.zeros(n_lin), np.zeros((n_lin, 3)),
-            np.zeros((n_lin, n_lin)), rows[b], corr_rows[b],
+            np.zeros((n_lin, n_lin)), rows[b], corr[b],
         )  # fmt: skip
-    return rows, (corr_rows if spec.compensate_bias else None)
+    return rows, window, (corr if spec.compensate_bias else None)
 
 
 def estimate_batch(
@@ -650,30 +680,23 @@ def estimate_batch(
     Arguments as in `build_rows`; ``in_window`` (B, K) selects the rows of Phi; ``known_values``
     (B, len(spec.known)).
     """
-    rows, corr_rows = build_rows(spec, dt, measured, moment, force)
-    batch, k = rows.shape[:2]
+    rows, window, corr = build_rows(spec, dt, measured, moment, force, in_window)
+    batch = rows.shape[0]
     if known_values is None:
         if spec.known:
             raise ValueError(f"known_values are needed for the known parameters {spec.known}")
         known_values = np.zeros((batch, 0))
     known_values = _checked(known_values, (batch, len(spec.known)), "known_values")
-    window = np.ones((batch, k), bool) if in_window is None else np.asarray(in_window, bool)
-    if window.shape != (batch, k):
-        raise ValueError(f"in_window must have shape {(batch, k)}, got {window.shape}")
     t = _reduction_matrix(spec, known_values)
     p = len(spec.free_idx)
     r_aug = np.zeros((batch, p + 1, p + 1))
-    n_rows = window.sum(axis=1)
-    corr = np.zeros((batch, 6 + spec.n_lin, 6 + spec.n_lin))
     for b in range(batch):
         reduced = rows[b, window[b]] @ t[b].T
         if reduced.shape[0] < p:
             raise ValueError(f"body {b}: {reduced.shape[0]} rows cannot determine {p} parameters")
         factor = np.linalg.qr(reduced, mode="r")
         r_aug[b, : factor.shape[0]] = factor[: p + 1]
-        if corr_rows is not None:
-            corr[b] = corr_rows[b, window[b]].sum(axis=0)
-    return solve_sqrt_information(spec, r_aug, n_rows, corr, known_values)
+    return solve_sqrt_information(spec, r_aug, window.sum(axis=1), corr, known_values)
 
 
 def relative_error(theta_hat: np.ndarray, theta_true: np.ndarray) -> np.ndarray:

@@ -21,7 +21,10 @@ def gyro_noise(
         return np.broadcast_to(gyro.bias, shape).copy()
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"a noisy gyro needs a numpy.random.Generator, got {type(rng).__name__}")
-    return rng.standard_normal(shape) * gyro.noise_sd + gyro.bias
+    noise = rng.standard_normal(shape)
+    noise *= gyro.noise_sd
+    noise += gyro.bias
+    return noise
 
 
 def measure(

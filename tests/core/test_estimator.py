@@ -135,10 +135,10 @@ def test_bias_correction_is_unbiased_for_the_noise_free_information():
     measured = record.true_rates + rng.normal(size=(draws, *record.true_rates.shape[1:])) * sd
     moment = np.broadcast_to(record.moment_origin, (draws, *record.moment_origin.shape[1:]))
     force = np.broadcast_to(record.force, moment.shape)
-    rows, corr = build_rows(spec, record.dt, measured, moment, force)
+    rows, _, corr = build_rows(spec, record.dt, measured, moment, force)
     info = np.einsum("bki,bkj->bij", rows, rows)
-    corrected = info - corr.sum(axis=1)
-    clean_rows, _ = build_rows(
+    corrected = info - corr
+    clean_rows, _, _ = build_rows(
         spec, record.dt, record.true_rates, record.moment_origin, record.force
     )
     clean = clean_rows[0].T @ clean_rows[0]
