@@ -118,7 +118,8 @@ class SaferModel:
         nominal: Table 2 mass properties (the plant the geometry was built around).
         gyro: rate-gyro parameters (50 Hz, 0.1 deg/s white noise).
         jets: every jet (derived from ``thrust`` and ``nominal``).
-        commands: elementary command name -> indices of the jets it fires.
+        commands: elementary command name -> indices of the jets it fires (read it, do not
+            change it: it is derived from the jets).
     """
 
     thrust: float = THRUST_N
@@ -127,14 +128,14 @@ class SaferModel:
     )
     gyro: GyroParams = field(default_factory=GyroParams)
     jets: tuple[Jet, ...] = field(init=False)
-    commands: MappingProxyType = field(init=False)
+    commands: dict[str, tuple[int, ...]] = field(init=False)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.thrust) and self.thrust > 0):
             raise ValueError(f"thrust must be positive and finite, got {self.thrust!r}")
         jets, commands = _build_jets(float(self.thrust), self.nominal.com)
         object.__setattr__(self, "jets", jets)
-        object.__setattr__(self, "commands", MappingProxyType(commands))
+        object.__setattr__(self, "commands", commands)  # a dict, so that models pickle
 
     def jets_of(self, command: str) -> tuple[int, ...]:
         """Jet indices of an elementary command, ValueError for an unknown name."""

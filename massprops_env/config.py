@@ -1,0 +1,243 @@
+"""Env configuration: one frozen, validated dataclass, and the YAML loader that fills it.
+
+Every env kwarg is a field of `EnvConfig`; `gym.make(id, **kwargs)` and the YAML files in
+``configs/`` go through the same validation, so an unknown key or a bad value raises a
+ValueError naming the field.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+INERTIA_ENV_ID = "MassProps/SaferInertia-v0"
+FULL_ENV_ID = "MassProps/SaferMassProps-v0"
+ACTION_MODES = ("discrete", "multidiscrete")
+PLANT_MODES = ("randomized", "nominal")
+ESTIMATORS = ("lse", "bias_compensated")
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+
+_POSITIVE = (
+    "episode_duration", "decision_interval", "rate_limit_deg_s", "gyro_rate_hz",
+    "log10_cond_cap", "error_cap_percent", "error_floor_percent",
+)  # fmt: skip
+_NON_NEGATIVE = (
+    "jet_budget", "rate_limit_penalty", "axis_tilt_deg", "com_offset_m", "gyro_noise_deg_s",
+    "cond_weight", "error_weight", "propellant_cost",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Arguments of the SAFER envs (SI units unless the name says otherwise).
+
+    Attributes:
+        estimate_com: estimate the centre of mass too (the full env) instead of knowing it.
+        episode_duration: episode length, s (60 for the inertia env, 64 for the full env).
+        decision_interval: time one action is held, s; a whole number of gyro samples.
+        action_mode: "discrete" (13 elementary commands) or "multidiscrete" (one choice per
+            rotation and translation axis, through the jet-select rules).
+        jet_budget: propellant, jet-seconds (one jet firing for one second).
+        rate_limit_deg_s: body-rate safety limit on |w|, deg/s; exceeding it ends the episode.
+        rate_limit_penalty: reward subtracted when the rate limit ends an episode.
+        plant: "randomized" (drawn each episode) or "nominal" (Table 2 exactly).
+        moment_spread: principal moments are Table 2's times U(1 - spread, 1 + spread).
+        axis_tilt_deg: principal axes are Table 2's turned by up to this angle, deg.
+        com_offset_m: c.m. is Table 2's plus U(-offset, offset) per axis, m.
+        estimator: "lse" (the paper's) or "bias_compensated".
+        observe_estimator: add log10 cond, the normalized estimate and its SDs to the observation.
+        gyro_noise_deg_s: gyro white noise SD per axis, deg/s.
+        gyro_bias_deg_s: constant gyro bias per axis, deg/s.
+        gyro_rate_hz: gyro sample rate, Hz.
+        n_substeps: RK4 steps per gyro sample.
+        cond_weight: reward weight of the decrease of log10 cond(Phi).
+        error_weight: reward weight of the decrease of log10 eps (percent).
+        propellant_cost: reward subtracted per jet-second fired.
+        log10_cond_cap: log10 cond(Phi) is capped here (also while Phi is rank-deficient).
+        error_floor_percent: eps below this counts as this in the reward, percent.
+        error_cap_percent: eps above this (or while rank-deficient) counts as this, percent.
+    """
+
+    estimate_com: bool = False
+    episode_duration: float = 60.0
+    decision_interval: float = 1.0
+    action_mode: str = "discrete"
+    jet_budget: float = 30.0
+    rate_limit_deg_s: float = 60.0
+    rate_limit_penalty: float = 10.0
+    plant: str = "randomized"
+    moment_spread: float = 0.1
+    axis_tilt_deg: float = 10.0
+    com_offset_m: float = 0.02
+    estimator: str = "lse"
+    observe_estimator: bool = False
+    gyro_noise_deg_s: float = 0.1
+    gyro_bias_deg_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_rate_hz: float = 50.0
+    n_substeps: int = 2
+    cond_weight: float = 0.5
+    error_weight: float = 1.0
+    propellant_cost: float = 0.0
+    log10_cond_cap: float = 8.0
+    error_floor_percent: float = 1e-3
+    error_cap_percent: float = 100.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.type == "bool":
+                _require(isinstance(value, bool), f.name, value, "must be true or false")
+            elif f.type == "int":
+                _require(
+                    isinstance(value, int) and not isinstance(value, bool) and value >= 1,
+                    f.name, value, "must be a positive integer",
+                )  # fmt: skip
+            elif f.type == "float":
+                _require(
+                    isinstance(value, (int, float))
+                    and not isinstance(value, bool)
+                    and math.isfinite(value),
+                    f.name, value, "must be a finite number",
+                )  # fmt: skip
+                object.__setattr__(self, f.name, float(value))
+        bias = self.gyro_bias_deg_s
+        ok = isinstance(bias, (list, tuple)) and len(bias) == 3
+        ok = ok and all(isinstance(b, (int, float)) and math.isfinite(b) for b in bias)
+        _require(ok, "gyro_bias_deg_s", bias, "must be three finite numbers (deg/s)")
+        object.__setattr__(self, "gyro_bias_deg_s", tuple(float(b) for b in bias))
+        for name, choices in (
+            ("action_mode", ACTION_MODES),
+            ("plant", PLANT_MODES),
+            ("estimator", ESTIMATORS),
+        ):
+            _require(
+                getattr(self, name) in choices,
+                name,
+                getattr(self, name),
+                f"must be one of {choices}",
+            )
+        for name in _POSITIVE:
+            _require(getattr(self, name) > 0, name, getattr(self, name), "must be positive")
+        for name in _NON_NEGATIVE:
+            _require(getattr(self, name) >= 0, name, getattr(self, name), "must be non-negative")
+        _require(
+            0 <= self.moment_spread < 0.5,
+            "moment_spread",
+            self.moment_spread,
+            "must lie in [0, 0.5)",
+        )
+        _require(
+            self.axis_tilt_deg <= 90, "axis_tilt_deg", self.axis_tilt_deg, "must be at most 90"
+        )
+        _require(
+            self.error_floor_percent < self.error_cap_percent,
+            "error_floor_percent", self.error_floor_percent, "must be below error_cap_percent",
+        )  # fmt: skip
+        samples = self.decision_interval * self.gyro_rate_hz
+        _require(
+            abs(samples - round(samples)) < 1e-9 and round(samples) >= 1,
+            "decision_interval", self.decision_interval,
+            f"must be a whole number of gyro samples (1/{self.gyro_rate_hz:g} s)",
+        )  # fmt: skip
+        steps = self.episode_duration / self.decision_interval
+        _require(
+            abs(steps - round(steps)) < 1e-9,
+            "episode_duration", self.episode_duration,
+            f"must be a whole number of decision intervals ({self.decision_interval:g} s)",
+        )  # fmt: skip
+
+    @property
+    def samples_per_step(self) -> int:
+        """Gyro samples per decision interval."""
+        return round(self.decision_interval * self.gyro_rate_hz)
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Decision intervals per episode."""
+        return round(self.episode_duration / self.decision_interval)
+
+    def as_kwargs(self) -> dict[str, Any]:
+        """The config as plain env kwargs (YAML- and JSON-friendly)."""
+        out = asdict(self)
+        out["gyro_bias_deg_s"] = list(self.gyro_bias_deg_s)
+        return out
+
+    @classmethod
+    def from_kwargs(cls, defaults: dict[str, Any] | None = None, **kwargs) -> EnvConfig:
+        """Build from kwargs over ``defaults``; an unknown key raises ValueError naming it."""
+        check_keys(kwargs, {f.name for f in fields(cls)}, "env kwarg")
+        merged = {**(defaults or {}), **kwargs}
+        if isinstance(merged.get("gyro_bias_deg_s"), list):
+            merged["gyro_bias_deg_s"] = tuple(merged["gyro_bias_deg_s"])
+        return cls(**merged)
+
+
+def _require(ok: bool, name: str, value: Any, why: str) -> None:
+    if not ok:
+        raise ValueError(f"{name}={value!r}: {why}")
+
+
+def check_keys(given: dict[str, Any], allowed: set[str], what: str) -> None:
+    """ValueError naming the first key of ``given`` not in ``allowed`` (with a suggestion)."""
+    for key in given:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"unknown {what} {key!r}{hint}; known: {', '.join(sorted(allowed))}")
+
+
+ENV_DEFAULTS = {
+    INERTIA_ENV_ID: EnvConfig(estimate_com=False, episode_duration=60.0, jet_budget=30.0),
+    FULL_ENV_ID: EnvConfig(estimate_com=True, episode_duration=64.0, jet_budget=68.0),
+}
+"""Each registered id's default config (its spec's kwargs)."""
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """A YAML file's top-level mapping, with errors that name the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"config file {str(path)!r} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ValueError(f"config file {str(path)!r} is not valid YAML: {error}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"config file {str(path)!r} must hold a mapping at the top level")
+    return data
+
+
+def env_section(data: dict[str, Any], source: str = "config") -> tuple[str, dict[str, Any]]:
+    """Validate an ``{env_id, env_kwargs}`` mapping; returns (env_id, full kwargs)."""
+    check_keys(data, {"env_id", "env_kwargs"}, f"key in {source}")
+    env_id = data.get("env_id", INERTIA_ENV_ID)
+    if env_id not in ENV_DEFAULTS:
+        raise ValueError(f"env_id={env_id!r} in {source}: must be one of {sorted(ENV_DEFAULTS)}")
+    kwargs = data.get("env_kwargs") or {}
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"env_kwargs in {source} must be a mapping, got {kwargs!r}")
+    try:
+        config = EnvConfig.from_kwargs(ENV_DEFAULTS[env_id].as_kwargs(), **kwargs)
+    except ValueError as error:
+        raise ValueError(f"{source}: {error}") from None
+    return env_id, config.as_kwargs()
+
+
+def load_env_config(path: str | Path) -> tuple[str, dict[str, Any]]:
+    """Load an env variant from YAML into ``(env_id, kwargs)`` for ``gym.make(env_id, **kwargs)``.
+
+    The file holds ``env_id`` (default the inertia env) and ``env_kwargs``, a mapping of
+    `EnvConfig` fields over that id's defaults. A bare name such as ``"nominal"`` is looked up
+    as ``configs/env/nominal.yaml``. Unknown keys and invalid values raise ValueError naming
+    the file and the field.
+    """
+    path = Path(path)
+    if not path.suffix and not path.exists():
+        path = CONFIG_DIR / "env" / f"{path}.yaml"
+    return env_section(read_yaml(path), source=str(path))

@@ -1,0 +1,464 @@
+"""B SAFER episodes stepped together: the engine under the single env and the vector env.
+
+A decision interval of one body is one call of the compiled `_step_body`: the jet-select and
+budget lookup, RK4 over each gyro sample with the jets held (`dynamics.rk4_sample`), the
+gyro, the estimator's rows folded in and the estimate solved (`estimator.fold_sample`,
+`estimator.solve_body`), the reward and the observation. The single env is this engine with
+B = 1 and the vector env the same engine with B = N, so their numbers cannot drift apart.
+
+Reward (see the env's docstring): with c = log10 cond(Phi) capped at ``log10_cond_cap`` and
+e = log10 eps clipped to [floor, cap] (both at their caps while Phi is rank-deficient),
+
+    r_t = cond_weight (c_{t-1} - c_t) + error_weight (e_{t-1} - e_t)
+          - propellant_cost * jet-seconds_t - rate_limit_penalty * [rate limit exceeded],
+
+so an episode's return is cond_weight (c_0 - c_T) + error_weight (e_0 - e_T) minus the costs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from massprops_env.config import EnvConfig
+from massprops_env.core.dynamics import rk4_sample
+from massprops_env.core.estimator import (
+    _CHI_COEFFS,
+    _CHI_EXPONENTS,
+    COND_CAP,
+    EstimatorBatch,
+    EstimatorSpec,
+    _reduction_matrix,
+    fold_sample,
+    solve_body,
+)
+from massprops_env.core.gyro import gyro_noise
+from massprops_env.core.jet_select import AXES, build_action_table
+from massprops_env.core.params import GyroParams, MassProperties, inertia_to_theta
+from massprops_env.core.plants import PlantDistribution
+from massprops_env.core.safer import MAX_JETS_PER_CYCLE, ROTATION_AXES, SaferModel
+
+OBS_RATE_BOUND = 2.0
+"""Rates are observed as w / rate limit, clipped to +-2."""
+OBS_ESTIMATE_BOUND = 5.0
+"""Normalized estimates and SDs are clipped to +-5."""
+
+# Indices into the packed constants array `EpisodeBatch.consts` (one argument for the kernel).
+(
+    K_DT, K_SUBSTEPS, K_INTERVAL, K_BUDGET, K_RATE_LIMIT, K_MAX_STEPS, K_W_COND, K_W_ERROR,
+    K_PROPELLANT_COST, K_PENALTY, K_LOG_COND_CAP, K_LOG_ERR_FLOOR, K_LOG_ERR_CAP, K_NOISE_VAR,
+    K_RANK_TOL, K_TRUST, K_ESTIMATE_COM, K_COMPENSATE, K_OBSERVE_ESTIMATOR, N_CONSTS,
+) = range(20)  # fmt: skip
+
+
+@njit(cache=True)
+def _observe_body(
+    consts, steps, jet_seconds, cond, theta_hat, theta_sd, theta_scale, rates_obs, obs
+):
+    """One body's observation (see `observation_names`)."""
+    rate_limit = consts[K_RATE_LIMIT]
+    k = 0
+    for which in range(2):
+        for c in range(3):
+            v = rates_obs[which, c] / rate_limit
+            obs[k] = min(max(v, -OBS_RATE_BOUND), OBS_RATE_BOUND)
+            k += 1
+    obs[6] = steps / consts[K_MAX_STEPS]
+    budget = consts[K_BUDGET]
+    obs[7] = min(max(1.0 - jet_seconds / budget, 0.0), 1.0) if budget > 0 else 0.0
+    if consts[K_OBSERVE_ESTIMATOR] > 0:
+        cap = consts[K_LOG_COND_CAP]
+        obs[8] = min(np.log10(cond), cap) / cap
+        n = theta_hat.shape[0]
+        for i in range(n):
+            v = theta_hat[i] / theta_scale[i]
+            obs[9 + i] = min(max(v, -OBS_ESTIMATE_BOUND), OBS_ESTIMATE_BOUND)
+            obs[9 + n + i] = min(theta_sd[i] / theta_scale[i], OBS_ESTIMATE_BOUND)
+
+
+@njit(cache=True)
+def _score_body(consts, cond, sv, eps, score):
+    """[capped log10 cond, clipped log10 eps] into ``score`` (2,)."""
+    if sv[sv.shape[0] - 1] <= consts[K_RANK_TOL] * sv[0]:
+        score[0] = consts[K_LOG_COND_CAP]
+        score[1] = consts[K_LOG_ERR_CAP]
+        return
+    score[0] = min(np.log10(cond), consts[K_LOG_COND_CAP])
+    lo, hi = consts[K_LOG_ERR_FLOOR], consts[K_LOG_ERR_CAP]
+    parts = 2 if consts[K_ESTIMATE_COM] > 0 else 1
+    acc = 0.0
+    for i in range(parts):
+        acc += min(max(np.log10(max(eps[i], 1e-300)), lo), hi)
+    score[1] = acc / parts
+
+
+@njit(cache=True)
+def _step_body(
+    consts, row, table_moment, table_force, table_jets, requested, noise, free_idx, known_idx,
+    known_val, chi_exp, chi_coef, t_red, theta_scale,
+    w_true, inertia, inertia_inv, com, theta_true, steps, jet_seconds, peak_rate, score,
+    w_prev, lin, g_prev, q, r_aug, corr, n_rows, theta, sd, sv, status, rates_obs, eps, cond,
+    reward, done, fired_out, obs, samples_out,
+):  # fmt: skip
+    """One decision interval of one body (state arrays are this body's; scalars in 1-arrays).
+
+    ``noise`` (steps, K, 3) is this episode's gyro noise plus bias, drawn at reset. Writes
+    reward[0], done = [terminated, truncated, refused], fired_out[0] (jets fired), obs and
+    the interval's gyro samples ``samples_out`` (K, 3).
+    """
+    estimate_com = consts[K_ESTIMATE_COM] > 0
+    compensate = consts[K_COMPENSATE] > 0
+    interval = consts[K_INTERVAL]
+    # Jet selection under the budget: what the action asks for, as far as propellant allows.
+    left = max(consts[K_BUDGET] - jet_seconds[0], 0.0)
+    allowed = min(int(np.floor(left / interval + 1e-9)), MAX_JETS_PER_CYCLE)
+    fired = table_jets[row, allowed]
+    m_origin = table_moment[row, allowed]
+    force = table_force[row, allowed]
+    # Dynamics take the moment about the c.m., sum (r_i - R) x F_i = M_origin - R x F; the
+    # estimator the moment its model needs (about the c.m. if known, else about the origin).
+    moment_cm = np.empty(3)
+    moment_cm[0] = m_origin[0] - (com[1] * force[2] - com[2] * force[1])
+    moment_cm[1] = m_origin[1] - (com[2] * force[0] - com[0] * force[2])
+    moment_cm[2] = m_origin[2] - (com[0] * force[1] - com[1] * force[0])
+    moment_est = m_origin if estimate_com else moment_cm
+    n_lin = lin.shape[0]
+    z, zr, g = np.empty(6 + n_lin), np.empty(r_aug.shape[0]), np.empty((n_lin, 3))
+    w_next, measured, mean = np.empty(3), np.empty(3), np.zeros(3)
+    samples = noise.shape[1]
+    step_noise = noise[min(steps[0], noise.shape[0] - 1)]
+    dt, n_substeps, noise_var = consts[K_DT], int(consts[K_SUBSTEPS]), consts[K_NOISE_VAR]
+    peak = 0.0
+    for k in range(samples):
+        rk4_sample(w_true, inertia, inertia_inv, moment_cm, dt, n_substeps, w_next)
+        w_true[0], w_true[1], w_true[2] = w_next[0], w_next[1], w_next[2]
+        peak = max(peak, np.sqrt(w_next[0] ** 2 + w_next[1] ** 2 + w_next[2] ** 2))
+        for c in range(3):
+            measured[c] = w_next[c] + step_noise[k, c]
+            mean[c] += measured[c] / samples
+            samples_out[k, c] = measured[c]
+        fold_sample(
+            measured, moment_est, force, True, dt, estimate_com, free_idx, known_idx, known_val,
+            noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr,
+            n_rows, z, zr, g,
+        )  # fmt: skip
+    cond[0] = solve_body(
+        r_aug, n_rows[0], corr, t_red, compensate, consts[K_RANK_TOL], consts[K_TRUST],
+        COND_CAP, theta, sd, sv, status,
+    )  # fmt: skip
+    n_params = theta_true.shape[0]
+    for part in range(2):
+        lo, hi = (0, 6) if part == 0 else (6, n_params)
+        num, den = 0.0, 0.0
+        for i in range(lo, hi):
+            num += (theta[i] - theta_true[i]) ** 2
+            den += theta_true[i] ** 2
+        eps[part] = 100.0 * np.sqrt(num / den) if den > 0.0 else 0.0
+    for c in range(3):
+        rates_obs[0, c] = measured[c]
+        rates_obs[1, c] = mean[c]
+    steps[0] += 1
+    jet_seconds[0] += fired * interval
+    peak_rate[0] = max(peak_rate[0], peak)
+    previous0, previous1 = score[0], score[1]
+    _score_body(consts, cond[0], sv, eps, score)
+    violated = peak > consts[K_RATE_LIMIT]
+    reward[0] = (
+        consts[K_W_COND] * (previous0 - score[0])
+        + consts[K_W_ERROR] * (previous1 - score[1])
+        - consts[K_PROPELLANT_COST] * fired * interval
+        - (consts[K_PENALTY] if violated else 0.0)
+    )
+    done[0] = violated
+    done[1] = steps[0] >= consts[K_MAX_STEPS] and not violated
+    done[2] = fired < requested[row]
+    fired_out[0] = fired
+    _observe_body(consts, steps[0], jet_seconds[0], cond[0], theta, sd, theta_scale, rates_obs, obs)
+
+
+def _make_step_kernel(parallel: bool):
+    loop = prange if parallel else range
+
+    def kernel(
+        consts, rows, table_moment, table_force, table_jets, requested, noise, free_idx,
+        known_idx, known_val, chi_exp, chi_coef, t_red, theta_scale,
+        w_true, inertia, inertia_inv, com, theta_true, steps, jet_seconds, peak_rate, score,
+        w_prev, lin, g_prev, q, r_aug, corr, n_rows, theta, sd, sv, status, rates_obs, eps,
+        cond, reward, done, fired, obs, samples,
+    ):  # fmt: skip
+        for b in loop(rows.shape[0]):
+            one = slice(b, b + 1)
+            _step_body(
+                consts, rows[b], table_moment, table_force, table_jets, requested, noise[b],
+                free_idx, known_idx, known_val[b], chi_exp, chi_coef, t_red, theta_scale,
+                w_true[b], inertia[b], inertia_inv[b], com[b], theta_true[b], steps[one],
+                jet_seconds[one], peak_rate[one], score[b], w_prev[b], lin[b], g_prev[b], q[b],
+                r_aug[b], corr[b], n_rows[one], theta[b], sd[b], sv[b], status[b],
+                rates_obs[b], eps[b], cond[one], reward[one], done[b], fired[one], obs[b],
+                samples[b],
+            )  # fmt: skip
+
+    return njit(cache=True, parallel=parallel)(kernel)
+
+
+_step_serial = _make_step_kernel(parallel=False)
+_step_parallel = _make_step_kernel(parallel=True)
+PARALLEL_MIN_BATCH = 16
+"""Batches at least this large are stepped on all cores."""
+
+
+@njit(cache=True)
+def _observe_kernel(
+    index, consts, steps, jet_seconds, cond, theta, sd, theta_scale, rates_obs, obs
+):
+    for i in range(index.shape[0]):
+        b = index[i]
+        _observe_body(
+            consts,
+            steps[b],
+            jet_seconds[b],
+            cond[b],
+            theta[b],
+            sd[b],
+            theta_scale,
+            rates_obs[b],
+            obs[i],
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class StepOutput:
+    """What a step (or reset) of B bodies gives: arrays with leading axis B."""
+
+    obs: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    info: dict[str, np.ndarray]
+
+
+def observation_names(config: EnvConfig) -> list[str]:
+    """Names of the observation's entries, in order."""
+    names = [f"w{a}_last" for a in "xyz"] + [f"w{a}_mean" for a in "xyz"]
+    names += ["elapsed_fraction", "propellant_left_fraction"]
+    if config.observe_estimator:
+        params = EstimatorSpec(estimate_com=config.estimate_com).names
+        names += ["log10_cond_scaled"] + [f"{p}_hat" for p in params] + [f"{p}_sd" for p in params]
+    return names
+
+
+def observation_bounds(config: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the observation Box."""
+    n_params = 9 if config.estimate_com else 6
+    low = [-OBS_RATE_BOUND] * 6 + [0.0, 0.0]
+    high = [OBS_RATE_BOUND] * 6 + [1.0, 1.0]
+    if config.observe_estimator:
+        low += [0.0] + [-OBS_ESTIMATE_BOUND] * n_params + [0.0] * n_params
+        high += [1.0] + [OBS_ESTIMATE_BOUND] * n_params + [OBS_ESTIMATE_BOUND] * n_params
+    return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
+
+
+class EpisodeBatch:
+    """The state of B episodes and the step that advances them.
+
+    Args:
+        config: the env config (validated).
+        batch: number of bodies B.
+        model: jets, gyro and nominal plant; built from ``config``'s gyro fields by default.
+    """
+
+    def __init__(self, config: EnvConfig, batch: int, model: SaferModel | None = None):
+        self.config = config
+        self.batch = b = int(batch)
+        gyro = GyroParams.from_degrees(
+            config.gyro_rate_hz, config.gyro_noise_deg_s, config.gyro_bias_deg_s
+        )
+        self.model = model or SaferModel(gyro=gyro)
+        self.gyro = self.model.gyro
+        self.table = build_action_table(config.action_mode, self.model)
+        self.spec = EstimatorSpec(
+            estimate_com=config.estimate_com,
+            compensate_bias=config.estimator == "bias_compensated",
+            noise_sd=self.gyro.noise_sd,
+        )
+        self.distribution = PlantDistribution(
+            self.model.nominal,
+            config.moment_spread,
+            float(np.deg2rad(config.axis_tilt_deg)),
+            config.com_offset_m,
+        )
+        self.samples_per_step = config.samples_per_step
+        self.rate_limit = float(np.deg2rad(config.rate_limit_deg_s))
+        self.obs_size = len(observation_names(config))
+        n_params = self.spec.n_params
+        self.t_red = _reduction_matrix(self.spec, np.zeros((1, 0)))[0]
+        # Estimates are observed relative to the nominal parameter norms.
+        theta_nominal = self.model.nominal.theta[:n_params]
+        self.theta_scale = np.full(n_params, np.linalg.norm(theta_nominal[:6]))
+        if config.estimate_com:
+            self.theta_scale[6:] = np.linalg.norm(theta_nominal[6:])
+        consts = np.zeros(N_CONSTS)
+        consts[[K_DT, K_SUBSTEPS, K_INTERVAL, K_BUDGET]] = (
+            self.gyro.dt, config.n_substeps, config.decision_interval, config.jet_budget
+        )  # fmt: skip
+        consts[[K_RATE_LIMIT, K_MAX_STEPS, K_W_COND, K_W_ERROR, K_PROPELLANT_COST, K_PENALTY]] = (
+            self.rate_limit, config.max_episode_steps, config.cond_weight, config.error_weight,
+            config.propellant_cost, config.rate_limit_penalty,
+        )  # fmt: skip
+        consts[[K_LOG_COND_CAP, K_LOG_ERR_FLOOR, K_LOG_ERR_CAP]] = (
+            config.log10_cond_cap, np.log10(config.error_floor_percent),
+            np.log10(config.error_cap_percent),
+        )  # fmt: skip
+        consts[[K_NOISE_VAR, K_RANK_TOL, K_TRUST]] = (
+            self.spec.noise_sd**2, self.spec.rank_tol, self.spec.trust_threshold
+        )  # fmt: skip
+        consts[[K_ESTIMATE_COM, K_COMPENSATE, K_OBSERVE_ESTIMATOR]] = (
+            config.estimate_com, self.spec.compensate_bias, config.observe_estimator
+        )  # fmt: skip
+        self.consts = consts
+        self.inertia = np.zeros((b, 3, 3))
+        self.inertia_inv = np.zeros((b, 3, 3))
+        self.com = np.zeros((b, 3))
+        self.theta_true = np.zeros((b, n_params))
+        self.w_true = np.zeros((b, 3))
+        self.noise = np.zeros((b, config.max_episode_steps, self.samples_per_step, 3))
+        self.estimator = EstimatorBatch(self.spec, b, self.gyro.dt, np.zeros((b, 3)))
+        self.steps = np.zeros(b, dtype=np.int64)
+        self.jet_seconds = np.zeros(b)
+        self.peak_rate = np.zeros(b)
+        self.score = np.zeros((b, 2))
+        self.theta_hat = np.zeros((b, n_params))
+        self.theta_sd = np.zeros((b, n_params))
+        self.sv = np.zeros((b, len(self.spec.free_idx)))
+        self.status = np.zeros((b, 2))
+        self.cond = np.full(b, COND_CAP)
+        self.rates_obs = np.zeros((b, 2, 3))
+        self.samples = np.zeros((b, self.samples_per_step, 3))  # last interval's gyro samples
+        self.eps = np.full((b, 2), 100.0)
+        self._everyone = np.arange(b)
+
+    # ------------------------------------------------------------------ reset
+    def draw_plant(self, rng: np.random.Generator, plant=None) -> tuple[np.ndarray, np.ndarray]:
+        """(inertia, c.m.) of a new episode's plant: ``plant`` if given ("nominal",
+        "randomized" or a MassProperties), else the config's choice."""
+        plant = self.config.plant if plant is None else plant
+        if isinstance(plant, MassProperties):
+            return plant.inertia, plant.com
+        if plant == "nominal":
+            return self.model.nominal.inertia, self.model.nominal.com
+        if plant == "randomized":
+            return self.distribution.sample_arrays(rng)
+        raise ValueError(
+            f"plant must be 'nominal', 'randomized' or a MassProperties, got {plant!r}"
+        )
+
+    def reset(
+        self, index: Sequence[int], rngs: Sequence[np.random.Generator], plants=None
+    ) -> StepOutput:
+        """Start new episodes for the bodies ``index``, each drawing from its own ``rngs[i]``.
+
+        Draw order per body (a seed reproduces it): the plant, then the gyro's first sample,
+        then the gyro noise of the whole episode.
+        """
+        index = np.asarray(index, dtype=np.int64)
+        plants = [None] * index.size if plants is None else list(plants)
+        mask = np.zeros(self.batch, dtype=bool)
+        mask[index] = True
+        initial = np.zeros((self.batch, 3))
+        for i, b in enumerate(index):
+            self.inertia[b], self.com[b] = self.draw_plant(rngs[i], plants[i])
+            initial[b] = gyro_noise(rngs[i], (3,), self.gyro)
+            self.noise[b] = gyro_noise(rngs[i], self.noise.shape[1:], self.gyro)
+        self.inertia_inv[index] = np.linalg.inv(self.inertia[index])
+        self.theta_true[index, :6] = inertia_to_theta(self.inertia[index])
+        if self.spec.estimate_com:
+            self.theta_true[index, 6:] = self.com[index]
+        self.estimator.reset(mask, initial)
+        for array, value in (
+            (self.w_true, 0.0), (self.steps, 0), (self.jet_seconds, 0.0), (self.peak_rate, 0.0),
+            (self.theta_hat, 0.0), (self.theta_sd, 0.0), (self.sv, 0.0), (self.status, 0.0),
+            (self.cond, COND_CAP), (self.eps, 100.0),  # the zero estimate is 100 % off
+        ):  # fmt: skip
+            array[mask] = value
+        self.score[mask] = self.consts[[K_LOG_COND_CAP, K_LOG_ERR_CAP]]
+        self.rates_obs[mask] = initial[mask, None, :]
+        obs = np.empty((index.size, self.obs_size), dtype=np.float32)
+        _observe_kernel(
+            index, self.consts, self.steps, self.jet_seconds, self.cond, self.theta_hat,
+            self.theta_sd, self.theta_scale, self.rates_obs, obs,
+        )  # fmt: skip
+        zeros = np.zeros(index.size, dtype=bool)
+        fired = np.zeros(index.size, dtype=np.int64)
+        info = self._info(index, fired, zeros, zeros, zeros)
+        return StepOutput(obs, np.zeros(index.size), zeros, zeros.copy(), info)
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions) -> StepOutput:
+        """Advance all B bodies by one decision interval under ``actions`` (B,) or (B, 6)."""
+        rows = self.table.flat_index(actions)
+        b = self.batch
+        reward, done = np.empty(b), np.empty((b, 3), dtype=np.bool_)
+        fired, obs = np.empty(b, dtype=np.int64), np.empty((b, self.obs_size), dtype=np.float32)
+        est = self.estimator
+        kernel = _step_parallel if b >= PARALLEL_MIN_BATCH else _step_serial
+        kernel(
+            self.consts, rows, self.table.moment_origin, self.table.force, self.table.n_jets,
+            self.table.requested_jets, self.noise, self.spec.free_idx, self.spec.known_idx,
+            est.known_values, _CHI_EXPONENTS, _CHI_COEFFS, self.t_red, self.theta_scale,
+            self.w_true, self.inertia, self.inertia_inv, self.com, self.theta_true, self.steps,
+            self.jet_seconds, self.peak_rate, self.score, est.w_prev, est.lin, est.g_prev, est.q,
+            est.r_aug, est.corr, est.n_rows, self.theta_hat, self.theta_sd, self.sv,
+            self.status, self.rates_obs, self.eps, self.cond, reward, done, fired, obs,
+            self.samples,
+        )  # fmt: skip
+        terminated, truncated = done[:, 0], done[:, 1]
+        info = self._info(
+            self._everyone, fired, done[:, 2], terminated, self.table.rule_dropped[rows]
+        )
+        return StepOutput(obs, reward, terminated, truncated, info)
+
+    def jets_allowed(self) -> np.ndarray:
+        """Jets the remaining propellant allows for one interval (B,), 0-4."""
+        left = np.maximum(self.config.jet_budget - self.jet_seconds, 0.0)
+        allowed = np.floor(left / self.config.decision_interval + 1e-9)
+        return np.minimum(allowed, MAX_JETS_PER_CYCLE).astype(np.int64)
+
+    def action_masks(self) -> np.ndarray:
+        """Valid actions given the propellant left: (B, 13) for discrete, (B, 18) for
+        multidiscrete (per-axis masks concatenated, the form sb3_contrib.MaskablePPO takes)."""
+        allowed = self.jets_allowed()
+        if self.table.mode == "discrete":
+            return self.table.requested_jets[None, :] <= allowed[:, None]
+        size = np.array([2 if a in ROTATION_AXES else 1 for a in AXES])
+        ok = size[None, :] <= allowed[:, None]
+        return np.stack([np.ones_like(ok), ok, ok], axis=-1).reshape(self.batch, 18)
+
+    def rank_deficient(self) -> np.ndarray:
+        """Phi's numerical rank is below the parameter count (B,)."""
+        return self.sv[:, -1] <= self.spec.rank_tol * self.sv[:, 0]
+
+    def _info(self, index, fired, refused, violated, rule_dropped) -> dict[str, np.ndarray]:
+        info = {
+            "eps_I": self.eps[index, 0],
+            "cond": self.cond[index],
+            "rank_deficient": self.rank_deficient()[index],
+            "estimate": self.theta_hat[index],
+            "estimate_sd": self.theta_sd[index],
+            "true_theta": self.theta_true[index],
+            "jet_seconds_used": self.jet_seconds[index],
+            "jets_fired": fired,
+            "firing_refused": refused,
+            "jet_select_dropped": rule_dropped,
+            "peak_rate_deg_s": np.rad2deg(self.peak_rate[index]),
+            "rate_limit_exceeded": violated,
+            "action_mask": self.action_masks()[index],
+        }
+        if self.spec.estimate_com:
+            info["eps_R"] = self.eps[index, 1]
+        if self.spec.compensate_bias:
+            info["compensated"] = self.status[index, 1] > 0.5
+            info["information_retained"] = self.status[index, 0]
+        return info
