@@ -449,11 +449,12 @@ class EpisodeBatch:
             "estimate_sd": self.theta_sd[index],
             "true_theta": self.theta_true[index],
             "jet_seconds_used": self.jet_seconds[index],
-            "jets_fired": fired,
-            "firing_refused": refused,
-            "jet_select_dropped": rule_dropped,
+            # Copies: these arrays must not alias what step returns (terminated is `violated`).
+            "jets_fired": np.array(fired, dtype=np.int64),
+            "firing_refused": np.array(refused, dtype=bool),
+            "jet_select_dropped": np.array(rule_dropped, dtype=bool),
             "peak_rate_deg_s": np.rad2deg(self.peak_rate[index]),
-            "rate_limit_exceeded": violated,
+            "rate_limit_exceeded": np.array(violated, dtype=bool),
             "action_mask": self.action_masks()[index],
         }
         if self.spec.estimate_com:

@@ -1,0 +1,154 @@
+"""A natively vectorized SAFER env: N plants stepped at once by the shared episode engine."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from massprops_env.config import EnvConfig, check_keys
+from massprops_env.core.episodes import EpisodeBatch, observation_names
+from massprops_env.env import RESET_OPTIONS, make_spaces
+
+
+class SaferVectorEnv(VectorEnv):
+    """N SAFER envs in one: the same spaces, dynamics, estimator and rewards as `SaferEnv`.
+
+    The ids' ``vector_entry_point``: ``gym.make_vec("MassProps/SaferInertia-v0", num_envs=N,
+    vectorization_mode="vector_entry_point")`` builds it. One `EpisodeBatch` of N bodies
+    steps every env through the compiled core (on all cores from 16 envs up), so under the
+    same seeds it gives the same observations, rewards, terminations, truncations and infos
+    as N single envs in a ``SyncVectorEnv`` with SAME_STEP autoreset.
+
+    Autoreset: SAME_STEP. When an env terminates or truncates it is reset inside the same
+    ``step``: the returned observation and info are the new episode's, and the last step's
+    are in ``info["final_obs"]`` (an object array, None for envs that did not end) and
+    ``info["final_info"]`` (a dict of arrays), each with its ``_final_obs``/``_final_info``
+    mask, as Gymnasium's vector envs do. (This is also stable-baselines3's convention; see
+    `massprops_env.sb3.SaferSB3VecEnv`.)
+
+    Seeding: ``reset(seed=s)`` seeds env i with s + i (a list seeds each env); every env draws
+    its plant and gyro noise from its own generator, also on autoreset.
+
+    Args:
+        num_envs: N.
+        max_episode_steps: truncate after this many steps (as Gymnasium's TimeLimit would);
+            the env's own ``episode_duration`` still applies.
+        render_mode: not supported (None).
+        **kwargs: `EnvConfig` fields, as for the single env.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ):
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r}: must be a positive integer")
+        if render_mode is not None:
+            raise ValueError(f"render_mode={render_mode!r}: the vector env does not render")
+        self.config = EnvConfig.from_kwargs(**kwargs)
+        if max_episode_steps is not None and (
+            not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps={max_episode_steps!r}: must be a positive integer")
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = max_episode_steps
+        self.render_mode = None
+        self.engine = EpisodeBatch(self.config, self.num_envs)
+        self.single_action_space, self.single_observation_space = make_spaces(self.config)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.observation_names = observation_names(self.config)
+        self._rngs = [None] * self.num_envs
+        self._started = False
+        self._everyone = np.arange(self.num_envs)
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        if isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        elif seed is None:
+            seeds = [None] * self.num_envs
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"reset needs {self.num_envs} seeds, got {len(seeds)}")
+        for i, s in enumerate(seeds):
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(s)
+        options = dict(options or {})
+        check_keys(options, RESET_OPTIONS, "reset option")
+        plants = [options.get("plant")] * self.num_envs
+        out = self.engine.reset(self._everyone, self._rngs, plants)
+        self._started = True
+        return out.obs, self._vector_info(out.info)
+
+    def step(self, actions):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        actions = self._checked_actions(actions)
+        out = self.engine.step(actions)
+        obs, info = out.obs, self._vector_info(out.info)
+        terminated, truncated = out.terminated, out.truncated
+        if self.max_episode_steps is not None:
+            truncated = truncated | ((self.engine.steps >= self.max_episode_steps) & ~terminated)
+        done = np.flatnonzero(terminated | truncated)
+        if done.size:
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in done:
+                final_obs[i] = obs[i].copy()
+            mask = np.zeros(self.num_envs, dtype=bool)
+            mask[done] = True
+            final_info = {}
+            for key, value in info.items():
+                if key.startswith("_"):
+                    continue
+                masked = np.zeros_like(value)
+                masked[done] = value[done]
+                final_info[key], final_info[f"_{key}"] = masked, mask.copy()
+            fresh = self.engine.reset(done, [self._rngs[i] for i in done])
+            obs[done] = fresh.obs
+            for key, value in fresh.info.items():
+                info[key][done] = value
+            info.update(
+                final_obs=final_obs, _final_obs=mask, final_info=final_info, _final_info=mask.copy()
+            )
+        return obs, out.reward, terminated, truncated, info
+
+    def action_masks(self) -> np.ndarray:
+        """Valid actions of every env now (N, 13) or (N, 18)."""
+        return self.engine.action_masks()
+
+    def _checked_actions(self, actions) -> np.ndarray:
+        try:
+            actions = np.asarray(actions)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"actions {actions!r} are not an array") from error
+        if actions.shape == (self.num_envs, 1) and self.config.action_mode == "discrete":
+            actions = actions[:, 0]  # the (N, 1) column that some RL libraries give
+        expected = self.action_space.shape
+        if actions.shape != expected or not np.issubdtype(actions.dtype, np.integer):
+            raise ValueError(
+                f"actions must be integers of shape {expected}, got {actions.dtype} {actions.shape}"
+            )
+        space = self.single_action_space
+        high = space.nvec if self.config.action_mode == "multidiscrete" else space.n
+        valid = ((actions >= 0) & (actions < high)).reshape(self.num_envs, -1).all(axis=1)
+        if not valid.all():
+            bad = np.flatnonzero(~valid).tolist()
+            raise ValueError(f"actions of envs {bad} are not in {space}: {actions[bad].tolist()}")
+        return actions
+
+    def _vector_info(self, info: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        for key, value in info.items():
+            out[key] = value
+            out[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        return out

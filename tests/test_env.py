@@ -1,0 +1,274 @@
+"""The Gymnasium env: conformance, determinism, the paper's maneuvers through it, robustness."""
+
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import massprops_env  # noqa: F401  (registers the ids)
+from massprops_env.config import FULL_ENV_ID, INERTIA_ENV_ID
+from massprops_env.core.estimator import EstimatorSpec, estimate_batch, relative_error
+from massprops_env.core.maneuvers import MANEUVERS
+from massprops_env.core.simulate import simulate_maneuver
+from massprops_env.policies import scripted_policy
+
+IDS = [INERTIA_ENV_ID, FULL_ENV_ID]
+MODES = ["discrete", "multidiscrete"]
+
+
+def _rollout(env, policy=None, seed=0, options=None):
+    obs, info = env.reset(seed=seed, options=options)
+    trace = [(obs, 0.0, False, False, info)]
+    done = False
+    while not done:
+        action = env.action_space.sample() if policy is None else policy.predict(obs)[0]
+        obs, reward, terminated, truncated, info = env.step(action)
+        trace.append((obs, reward, terminated, truncated, info))
+        done = terminated or truncated
+    return trace
+
+
+def _same(a, b):
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("mode", MODES)
+def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id, mode):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check_env(gym.make(env_id, action_mode=mode, render_mode="rgb_array").unwrapped)
+        sb3_check_env(gym.make(env_id, action_mode=mode), warn=True)
+
+
+def test_reachable_without_importing_the_package():
+    code = (
+        "import gymnasium as gym, sys\n"
+        "env = gym.make('massprops_env:MassProps/SaferInertia-v0')\n"
+        "obs, info = env.reset(seed=0)\n"
+        "assert env.spec.max_episode_steps == 60, env.spec\n"
+        "print(type(env.unwrapped).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "SaferEnv"
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_spaces_and_episode_length(env_id):
+    env = gym.make(env_id)
+    assert env.action_space == gym.spaces.Discrete(13)
+    assert env.observation_space.dtype == np.float32
+    assert np.all(np.isfinite(env.observation_space.low)) and np.all(
+        np.isfinite(env.observation_space.high)
+    )
+    trace = _rollout(env, scripted_policy("triple", env.unwrapped.config))
+    steps = 60 if env_id == INERTIA_ENV_ID else 64
+    assert len(trace) - 1 == steps and trace[-1][3] and not trace[-1][2]
+    assert (
+        gym.make(env_id, observe_estimator=True).observation_space.shape[0]
+        > env.observation_space.shape[0]
+    )
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("mode", MODES)
+def test_same_seed_same_rollout_and_another_seed_differs(env_id, mode):
+    runs = []
+    for seed in (3, 3, 4):
+        env = gym.make(env_id, action_mode=mode, observe_estimator=True)
+        env.action_space.seed(seed)
+        runs.append(_rollout(env, seed=seed))
+    assert _same(runs[0], runs[1])
+    assert not _same(runs[0], runs[2])
+
+
+def test_plant_and_noise_follow_the_seed():
+    env = gym.make(INERTIA_ENV_ID)
+    _, info_a = env.reset(seed=10)
+    _, info_b = env.reset(seed=11)
+    _, info_c = env.reset(seed=10)
+    assert not np.array_equal(info_a["true_theta"], info_b["true_theta"])
+    np.testing.assert_array_equal(info_a["true_theta"], info_c["true_theta"])
+    _, nominal = env.reset(seed=10, options={"plant": "nominal"})
+    np.testing.assert_array_equal(
+        nominal["true_theta"], env.unwrapped.engine.model.nominal.theta[:6]
+    )
+    fixed = gym.make(INERTIA_ENV_ID, plant="nominal")
+    _, info = fixed.reset(seed=1)
+    np.testing.assert_array_equal(info["true_theta"], nominal["true_theta"])
+
+
+def test_pickle_round_trip_of_a_live_env():
+    env = gym.make(FULL_ENV_ID, action_mode="multidiscrete")
+    env.reset(seed=5)
+    for action in ([1, 0, 0, 1, 0, 0], [0, 0, 0, 0, 2, 0], [0, 2, 0, 0, 0, 0]):
+        env.step(np.array(action))
+    twin = pickle.loads(pickle.dumps(env))
+    for _ in range(20):
+        action = env.action_space.sample()
+        assert _same(env.step(action), twin.step(action))
+
+
+def test_triple_spin_up_in_the_env_gives_the_reproductions_4d_and_4n():
+    """Same core: the env's triple spin-up on the nominal plant equals the batch estimate.
+
+    With the nominal plant the env draws nothing but gyro noise from its seed, in the same
+    order as the reproduction's generator, so even noisy runs agree seed by seed.
+    """
+    nominal = gym.make(INERTIA_ENV_ID).unwrapped.engine.model.nominal
+    for noise, seeds in ((0.0, [0]), (0.1, range(200))):
+        env = gym.make(INERTIA_ENV_ID, plant="nominal", gyro_noise_deg_s=noise)
+        policy = scripted_policy("triple", env.unwrapped.config)
+        estimates, jet_seconds = [], set()
+        for seed in seeds:
+            info = _rollout(env, policy, seed=seed)[-1][4]
+            estimates.append(info["estimate"])
+            jet_seconds.add(float(info["jet_seconds_used"]))
+        rngs = None if noise == 0 else [np.random.default_rng(s) for s in seeds]
+        record = simulate_maneuver(MANEUVERS["triple"], [nominal] * len(seeds), rngs)
+        batch = estimate_batch(EstimatorSpec(), record.dt, record.measured, record.moment_cm)
+        np.testing.assert_allclose(estimates, batch.theta, rtol=1e-9)
+        eps = relative_error(np.array(estimates), nominal.theta[:6])
+        assert jet_seconds == {30.0}
+        if noise == 0:
+            assert eps[0] < 1e-3
+        else:
+            assert 0.1 < np.median(eps) < 1.5  # the reproduction's 4n: 0.26 % median
+
+
+def test_thrusting_in_the_full_env_gives_the_reproductions_7d_and_7n():
+    nominal = gym.make(FULL_ENV_ID).unwrapped.engine.model.nominal
+    for noise, seeds in ((0.0, [0]), (0.1, range(50))):
+        env = gym.make(FULL_ENV_ID, plant="nominal", gyro_noise_deg_s=noise)
+        policy = scripted_policy("thrusting", env.unwrapped.config)
+        estimates = [_rollout(env, policy, seed=s)[-1][4]["estimate"] for s in seeds]
+        rngs = None if noise == 0 else [np.random.default_rng(s) for s in seeds]
+        record = simulate_maneuver(MANEUVERS["thrusting"], [nominal] * len(seeds), rngs)
+        spec = EstimatorSpec(estimate_com=True)
+        batch = estimate_batch(spec, record.dt, record.measured, record.moment_origin, record.force)
+        np.testing.assert_allclose(estimates, batch.theta, rtol=1e-9)
+
+
+def test_bias_compensated_estimator_by_kwarg():
+    env = gym.make(FULL_ENV_ID, plant="nominal", estimator="bias_compensated")
+    policy = scripted_policy("thrusting", env.unwrapped.config)
+    plain = gym.make(FULL_ENV_ID, plant="nominal")
+    eps_bc, eps_plain = [], []
+    for seed in range(20):
+        info = _rollout(env, policy, seed=seed)[-1][4]
+        assert info["compensated"]
+        eps_bc.append(info["eps_I"])
+        eps_plain.append(_rollout(plain, policy, seed=seed)[-1][4]["eps_I"])
+    assert np.median(eps_bc) < np.median(eps_plain) / 3
+
+
+def test_return_is_a_function_of_the_final_cond_and_error():
+    env = gym.make(INERTIA_ENV_ID, cond_weight=0.7, error_weight=1.3)
+    config = env.unwrapped.config
+    for seed in range(3):
+        trace = _rollout(env, scripted_policy("triple", config), seed=seed)
+        final = trace[-1][4]
+        expected = 0.7 * (config.log10_cond_cap - np.log10(final["cond"]))
+        expected += 1.3 * (np.log10(config.error_cap_percent) - np.log10(final["eps_I"]))
+        assert sum(step[1] for step in trace) == pytest.approx(expected, rel=1e-9)
+
+
+def test_propellant_runs_out_refused_firings_coast_and_the_mask_says_so():
+    env = gym.make(INERTIA_ENV_ID, jet_budget=5.0, propellant_cost=0.1)
+    obs, info = env.reset(seed=0)
+    assert info["action_mask"].all()
+    rewards = []
+    for step in range(4):
+        obs, reward, *_, info = env.step(1)  # +roll: 2 jets, 2 jet-seconds per step
+        rewards.append(reward)
+        if step < 2:
+            assert not info["firing_refused"] and info["jets_fired"] == 2
+    assert info["firing_refused"] and info["jets_fired"] == 0
+    assert info["jet_seconds_used"] == 4.0
+    mask = env.unwrapped.action_masks()
+    assert mask[0] and not mask[1:7].any() and mask[7:].all()  # 1 jet-second left: singles only
+    np.testing.assert_array_equal(mask, info["action_mask"])
+    obs, _, _, _, info = env.step(7)  # +x fits
+    assert info["jets_fired"] == 1 and obs[7] == 0.0
+
+
+def test_rate_limit_ends_the_episode_with_the_penalty():
+    env = gym.make(INERTIA_ENV_ID, jet_budget=500.0, rate_limit_deg_s=20.0, rate_limit_penalty=7.0)
+    env.reset(seed=0)
+    for _ in range(60):
+        _, reward, terminated, truncated, info = env.step(1)
+        if terminated:
+            break
+    assert terminated and not truncated and info["rate_limit_exceeded"]
+    assert info["peak_rate_deg_s"] > 20.0
+    assert reward < -6.0
+    with pytest.raises(RuntimeError, match="reset"):
+        env.unwrapped.step(0)
+
+
+@pytest.mark.parametrize(
+    ("action", "mode"),
+    [
+        (13, "discrete"),
+        (-1, "discrete"),
+        (np.array([0, 0, 0, 0, 0, 3]), "multidiscrete"),
+        ("x", "discrete"),
+    ],
+)
+def test_invalid_actions_are_named(action, mode):
+    env = gym.make(INERTIA_ENV_ID, action_mode=mode).unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="not in the action space"):
+        env.step(action)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"jet_budjet": 3}, "unknown env kwarg 'jet_budjet'"),
+        ({"action_mode": "continuous"}, "action_mode='continuous'"),
+        ({"decision_interval": 0.03}, "decision_interval"),
+        ({"render_mode": "ansi"}, "render_mode='ansi'"),
+        ({"estimator": "kalman"}, "estimator='kalman'"),
+    ],
+)
+def test_invalid_kwargs_are_named(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make(INERTIA_ENV_ID, **kwargs)
+
+
+def test_invalid_reset_options_are_named():
+    env = gym.make(INERTIA_ENV_ID)
+    with pytest.raises(ValueError, match="unknown reset option 'plnt'"):
+        env.reset(options={"plnt": "nominal"})
+    with pytest.raises(ValueError, match="plant='big'"):
+        env.reset(options={"plant": "big"})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("mode", MODES)
+def test_fuzz_random_episodes_stay_finite_and_inside_the_space(env_id, mode):
+    env = gym.make(env_id, action_mode=mode, observe_estimator=True, estimator="bias_compensated")
+    env.action_space.seed(0)
+    space = env.observation_space
+    for episode in range(250):
+        obs, info = env.reset(seed=1000 + episode)
+        done = False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+            assert space.contains(obs), (episode, obs)
+            assert np.isfinite(reward)
+            for key, value in info.items():
+                assert np.all(np.isfinite(value)), (key, value)
+            done = terminated or truncated

@@ -1,0 +1,127 @@
+"""The native vector env and the SB3 adapter against N single envs."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import data_equivalence
+from gymnasium.vector import AutoresetMode
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+import massprops_env  # noqa: F401
+from massprops_env.config import FULL_ENV_ID, INERTIA_ENV_ID
+from massprops_env.sb3 import SaferSB3VecEnv, make_sb3_vec_env
+from massprops_env.vector_env import SaferVectorEnv
+
+IDS = [INERTIA_ENV_ID, FULL_ENV_ID]
+
+
+def _pair(env_id, n, **kwargs):
+    native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    reference = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="sync",
+        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, **kwargs,
+    )  # fmt: skip
+    return native, reference
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"action_mode": "multidiscrete", "observe_estimator": True},
+        {"estimator": "bias_compensated", "jet_budget": 12.0},
+    ],
+)
+def test_native_vector_env_equals_n_single_envs_through_autoresets(env_id, kwargs):
+    n = 20  # above the parallel threshold, so the multi-threaded kernel is the one compared
+    native, reference = _pair(env_id, n, **kwargs)
+    assert isinstance(native.unwrapped, SaferVectorEnv)
+    assert data_equivalence(native.reset(seed=42), reference.reset(seed=42))
+    native.action_space.seed(1)
+    resets = 0
+    for _ in range(140):  # two autoresets of every env
+        actions = native.action_space.sample()
+        a, b = native.step(actions), reference.step(actions)
+        assert data_equivalence(a, b, exact=True)
+        resets += int(np.sum(a[2] | a[3]))
+    assert resets >= 2 * n
+
+
+def test_rate_limit_terminations_autoreset_like_single_envs():
+    n = 4
+    native, reference = _pair(INERTIA_ENV_ID, n, jet_budget=200.0, rate_limit_deg_s=15.0)
+    native.reset(seed=0)
+    reference.reset(seed=0)
+    terminated = 0
+    for t in range(40):
+        actions = np.full(n, 1 if t % 20 < 15 else 0)
+        a, b = native.step(actions), reference.step(actions)
+        assert data_equivalence(a, b, exact=True)
+        terminated += int(a[2].sum())
+    assert terminated >= n
+
+
+def test_vector_env_checks_its_arguments():
+    env = SaferVectorEnv(num_envs=3)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(3, dtype=int))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape \\(3,\\)"):
+        env.step(np.zeros(4, dtype=int))
+    with pytest.raises(ValueError, match="envs \\[1\\]"):
+        env.step(np.array([0, 13, 2]))
+    with pytest.raises(ValueError, match="num_envs"):
+        SaferVectorEnv(num_envs=0)
+    with pytest.raises(ValueError, match="unknown env kwarg"):
+        SaferVectorEnv(num_envs=2, budget=3)
+    with pytest.raises(ValueError, match="reset needs 3 seeds"):
+        env.reset(seed=[1, 2])
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_adapter_equals_dummy_vec_env(env_id):
+    n = 3
+    ours = make_sb3_vec_env(env_id, n)
+    reference = DummyVecEnv([lambda: gym.make(env_id) for _ in range(n)])
+    ours.seed(11)
+    reference.seed(11)
+    assert np.array_equal(ours.reset(), reference.reset())
+    assert data_equivalence(ours.reset_infos, reference.reset_infos)
+    rng = np.random.default_rng(0)
+    saw_end = False
+    for _ in range(140):
+        actions = rng.integers(0, 13, n)
+        a, b = ours.step(actions), reference.step(actions)
+        assert data_equivalence(a, b, exact=True)
+        if a[2].any():
+            saw_end = True
+            assert all("terminal_observation" in a[3][i] for i in np.flatnonzero(a[2]))
+            assert all(a[3][i]["TimeLimit.truncated"] for i in np.flatnonzero(a[2]))
+            assert data_equivalence(ours.reset_infos, reference.reset_infos)
+    assert saw_end
+
+
+def test_sb3_adapter_reaches_the_env():
+    venv = make_sb3_vec_env(INERTIA_ENV_ID, 4, seed=0, jet_budget=1.5)
+    venv.reset()
+    masks = venv.env_method("action_masks")
+    # 1.5 jet-seconds pay for one jet over a 1 s interval, not for a couple's two.
+    assert len(masks) == 4 and masks[0].shape == (13,) and not masks[0][1] and masks[0][7]
+    assert venv.get_attr("config", indices=[1])[0].jet_budget == 1.5
+    assert venv.env_is_wrapped(gym.Wrapper) == [False] * 4
+    with pytest.raises(AttributeError, match="frozen config"):
+        venv.set_attr("config", None)
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        SaferSB3VecEnv(gym.make_vec(INERTIA_ENV_ID, num_envs=2, vectorization_mode="sync"))
+
+
+def test_ppo_trains_through_the_adapter():
+    venv = VecMonitor(make_sb3_vec_env(INERTIA_ENV_ID, 8, seed=0))
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=128, n_epochs=2, seed=0, device="cpu")
+    model.learn(total_timesteps=3072)
+    assert model.num_timesteps >= 3072
+    assert len(model.ep_info_buffer) == 8 * (3072 // 8 // 60)  # every finished episode logged
+    action, _ = model.predict(venv.reset(), deterministic=True)
+    assert action.shape == (8,)
