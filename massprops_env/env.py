@@ -140,6 +140,11 @@ class SaferEnv(gym.Env):
     ``render_mode`` ("rgb_array" or "human"). Invalid or unknown arguments raise ValueError
     naming them.
 
+    Rendering: ``rgb_array`` frames show the rates, the firings, cond(Phi) and eps against
+    time and the polhode on the normalized energy ellipsoid; ``human`` shows them in a
+    matplotlib window, and on a machine without a display draws nothing (noted at
+    the ``massprops_env`` logger's info level).
+
     ## Version History
     - v0: initial version.
     """
@@ -192,7 +197,7 @@ class SaferEnv(gym.Env):
         info = unbatch_info(out.info, 0)
         if self.render_mode is not None:
             self._history.append(self._frame_record(info, fired_parts))
-            if self.render_mode == "human":
+            if self.render_mode == "human" and (self._renderer is None or self._renderer.can_show):
                 self.render()
         return out.obs[0], float(out.reward[0]), terminated, truncated, info
 

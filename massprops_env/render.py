@@ -24,6 +24,7 @@ only when a renderer is built, so `import massprops_env.env` does not load it.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import sys
@@ -107,6 +108,9 @@ def energy_ellipsoid(inertia: np.ndarray, n_lon: int = 25, n_lat: int = 13) -> n
 def _decades(lo: float, hi: float) -> tuple[float, float]:
     """The whole decades enclosing [lo, hi]."""
     return 10.0 ** math.floor(math.log10(lo)), 10.0 ** math.ceil(math.log10(hi))
+
+
+_log = logging.getLogger("massprops_env")
 
 
 class EpisodeRenderer:
@@ -398,17 +402,32 @@ class EpisodeRenderer:
         self._frame = np.asarray(canvas.buffer_rgba())[..., :3].copy()
         return self._frame
 
-    def _no_display(self, why: str) -> None:
+    def _no_display(self, why: str, expected: bool = False) -> None:
+        """Stop trying to show frames; say why once (a warning unless ``expected``)."""
         if not self._warned:
             self._warned = True
-            logger.warn(f"render_mode='human': {why}; frames are drawn but not shown")
+            message = f"render_mode='human': {why}; frames are not shown"
+            # A machine with no display at all (a server, CI) is not a misconfiguration: say
+            # it at info level (Python logging), so checkers that try every mode stay quiet.
+            (_log.info if expected else logger.warn)(message)
+
+    @property
+    def can_show(self) -> bool:
+        """False once showing frames has been found impossible (human mode then skips drawing)."""
+        return not self._warned
 
     def show(self) -> None:
-        """Show the last frame in a window (render_mode "human"); warns once if it cannot."""
+        """Show the last frame in a window (render_mode "human").
+
+        Without any display it says so once at info level; with a display that cannot be
+        used (a non-interactive backend, a broken window) it warns once.
+        """
         if self._frame is None or self._warned:
             return
         if self._window is None and not _display_available():
-            self._no_display("no display is available (DISPLAY and WAYLAND_DISPLAY are unset)")
+            self._no_display(
+                "no display is available (DISPLAY and WAYLAND_DISPLAY are unset)", expected=True
+            )
             return
         try:
             if self._window is None or not self._window[0].fignum_exists(self._window[1].number):

@@ -242,6 +242,7 @@ def test_invalid_actions_are_named(action, mode):
         ({"estimator": "kalman"}, "estimator='kalman'"),
     ],
 )
+@pytest.mark.filterwarnings("ignore:.*render_mode='ansi'")  # gym.make's own notice
 def test_invalid_kwargs_are_named(kwargs, message):
     with pytest.raises(ValueError, match=message):
         gym.make(INERTIA_ENV_ID, **kwargs)
@@ -262,7 +263,7 @@ def test_fuzz_random_episodes_stay_finite_and_inside_the_space(env_id, mode):
     env = gym.make(env_id, action_mode=mode, observe_estimator=True, estimator="bias_compensated")
     env.action_space.seed(0)
     space = env.observation_space
-    for episode in range(250):
+    for episode in range(500):
         obs, info = env.reset(seed=1000 + episode)
         done = False
         while not done:

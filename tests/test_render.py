@@ -199,7 +199,7 @@ def test_env_import_does_not_import_matplotlib():
     assert result.stdout.strip().endswith("ok")
 
 
-def test_human_mode_headless_warns_once_and_never_raises(headless):
+def test_human_mode_headless_is_quiet_and_never_raises(headless):
     env = gym.make(massprops_env.INERTIA_ENV_ID, render_mode="human")
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -208,9 +208,8 @@ def test_human_mode_headless_warns_once_and_never_raises(headless):
             for _ in range(3):
                 env.step(ROLL)  # a human-mode env renders every step
             assert env.render() is None
-        messages = [str(w.message) for w in caught]
-        assert len(messages) == 1, messages
-        assert "no display" in messages[0]
+        assert [str(w.message) for w in caught] == []
+        assert not env.unwrapped._renderer.can_show  # it stopped drawing frames nobody sees
     finally:
         env.close()
 
@@ -281,8 +280,8 @@ def test_pickled_env_renders_again(inertia_env):
 
 @pytest.mark.parametrize("env_id", [massprops_env.INERTIA_ENV_ID, massprops_env.FULL_ENV_ID])
 def test_check_env(env_id, headless):
-    """Gymnasium's checker passes; its only warning is that the "human" mode it also tries
-    has no display here."""
+    """Gymnasium's checker passes without warnings (it also tries "human", which has no
+    display here and says so only at info level)."""
     env = gym.make(env_id, render_mode="rgb_array")
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -290,6 +289,4 @@ def test_check_env(env_id, headless):
             check_env(env.unwrapped)
     finally:
         env.close()
-    others = [str(w.message) for w in caught if "no display is available" not in str(w.message)]
-    assert others == []
-    assert len(caught) == 1
+    assert [str(w.message) for w in caught] == []

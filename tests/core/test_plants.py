@@ -11,7 +11,7 @@ NOMINAL = SaferModel().nominal
 def test_draws_are_physical_and_within_the_documented_spread():
     dist = PlantDistribution(NOMINAL, moment_spread=0.3, axis_tilt=np.deg2rad(20), com_offset=0.05)
     rng = np.random.default_rng(0)
-    nominal_moments, nominal_axes = np.linalg.eigh(NOMINAL.inertia)
+    nominal_moments = np.linalg.eigvalsh(NOMINAL.inertia)
     for _ in range(2000):
         plant = dist.sample(rng)
         moments = check_physical_inertia(plant.inertia)  # raises if not physical
@@ -51,7 +51,11 @@ def test_rotation_is_orthonormal():
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
-    [({"moment_spread": 0.6}, "moment_spread"), ({"axis_tilt": 2.0}, "axis_tilt"), ({"com_offset": -1}, "com_offset")],
+    [
+        ({"moment_spread": 0.6}, "moment_spread"),
+        ({"axis_tilt": 2.0}, "axis_tilt"),
+        ({"com_offset": -1}, "com_offset"),
+    ],
 )
 def test_bad_distribution_is_named(kwargs, message):
     with pytest.raises(ValueError, match=message):
