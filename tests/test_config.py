@@ -29,7 +29,9 @@ def test_every_shipped_variant_loads_and_makes_an_env(path):
     env = gym.make(env_id, **kwargs)
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
-    assert env.unwrapped.config == EnvConfig(**{**kwargs, "gyro_bias_deg_s": tuple(kwargs["gyro_bias_deg_s"])})
+    assert env.unwrapped.config == EnvConfig(
+        **{**kwargs, "gyro_bias_deg_s": tuple(kwargs["gyro_bias_deg_s"])}
+    )
 
 
 def test_variant_values_reach_the_env():
@@ -48,9 +50,15 @@ def _write(tmp_path: Path, text: str) -> Path:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("env_kwargs:\n  jet_budjet: 10\n", "unknown env kwarg 'jet_budjet' \\(did you mean 'jet_budget'\\?\\)"),
+        (
+            "env_kwargs:\n  jet_budjet: 10\n",
+            "unknown env kwarg 'jet_budjet' \\(did you mean 'jet_budget'\\?\\)",
+        ),
         ("env_kwargs:\n  plant: huge\n", "plant='huge': must be one of"),
-        ("env_kwargs:\n  decision_interval: 0.013\n", "decision_interval=0.013: must be a whole number of gyro samples"),
+        (
+            "env_kwargs:\n  decision_interval: 0.013\n",
+            "decision_interval=0.013: must be a whole number of gyro samples",
+        ),
         ("env_kwargs:\n  episode_duration: 60.5\n", "episode_duration=60.5"),
         ("env_kwargs:\n  jet_budget: -1\n", "jet_budget=-1.0: must be non-negative"),
         ("env_kwargs:\n  observe_estimator: 3\n", "observe_estimator=3: must be true or false"),

@@ -1,0 +1,208 @@
+"""Training configuration: frozen, validated dataclasses filled from YAML.
+
+A training YAML holds an env section (``env_id``, ``env_kwargs``, validated by
+`massprops_env.config.env_section`) and the run's settings below. Unknown keys and invalid
+values raise ValueError naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from massprops_env.config import CONFIG_DIR, check_keys, env_section, read_yaml
+
+DEFAULT_TRAIN_CONFIG = CONFIG_DIR / "train" / "default.yaml"
+ACTIVATIONS = ("tanh", "relu")
+
+
+@dataclass(frozen=True)
+class PPOParams:
+    """stable-baselines3 PPO hyperparameters (its argument names and meanings)."""
+
+    learning_rate: float = 3e-4
+    n_steps: int = 256
+    batch_size: int = 1024
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    net_arch: tuple[int, ...] = (128, 128)
+    activation_fn: str = "tanh"
+
+    def __post_init__(self) -> None:
+        _check_numbers(self)
+        for name in ("gamma", "gae_lambda"):
+            _require(0 < getattr(self, name) <= 1, name, getattr(self, name), "must lie in (0, 1]")
+        _require(self.learning_rate > 0, "learning_rate", self.learning_rate, "must be positive")
+        _require(self.clip_range > 0, "clip_range", self.clip_range, "must be positive")
+        arch = self.net_arch
+        ok = isinstance(arch, (list, tuple)) and len(arch) > 0
+        ok = ok and all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in arch)
+        _require(ok, "net_arch", arch, "must be a list of positive layer widths")
+        object.__setattr__(self, "net_arch", tuple(arch))
+        _require(
+            self.activation_fn in ACTIVATIONS,
+            "activation_fn",
+            self.activation_fn,
+            f"must be one of {ACTIVATIONS}",
+        )
+
+    def sb3_kwargs(self) -> dict[str, Any]:
+        """PPO(...) keyword arguments (policy_kwargs included)."""
+        import torch
+
+        kwargs = {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if f.name not in ("net_arch", "activation_fn")
+        }
+        activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[self.activation_fn]
+        kwargs["policy_kwargs"] = {"net_arch": list(self.net_arch), "activation_fn": activation}
+        return kwargs
+
+
+@dataclass(frozen=True)
+class EvalParams:
+    """The evaluation callback that keeps the best model during training.
+
+    Attributes:
+        freq: evaluate every this many environment steps (all envs together).
+        n_episodes: episodes per evaluation (one batch of that many envs).
+        seed: first seed of the validation plants (disjoint from the held-out test seeds).
+    """
+
+    freq: int = 100_000
+    n_episodes: int = 64
+    seed: int = 500_000
+
+    def __post_init__(self) -> None:
+        _check_numbers(self)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A PPO training run.
+
+    Attributes:
+        env_id: registered env id.
+        env_kwargs: the env's kwargs (every field, after validation).
+        n_envs: parallel envs in the native vector env.
+        total_timesteps: environment steps to train for.
+        seed: seeds PPO, torch and the training envs (env i gets seed + i).
+        ppo: PPO hyperparameters.
+        eval: the evaluation callback.
+        checkpoint_freq: save a checkpoint every this many steps (0: never).
+        normalize_observations: wrap in VecNormalize (observations only; the statistics are
+            saved in the run folder).
+        torch_threads: torch intra-op threads (1: fastest on this 2-core machine).
+        env_threads: numba threads for stepping the envs (1: they alternate with PPO's update).
+    """
+
+    env_id: str
+    env_kwargs: dict[str, Any]
+    n_envs: int = 16
+    total_timesteps: int = 2_000_000
+    seed: int = 0
+    ppo: PPOParams = field(default_factory=PPOParams)
+    eval: EvalParams = field(default_factory=EvalParams)
+    checkpoint_freq: int = 500_000
+    normalize_observations: bool = False
+    torch_threads: int = 1
+    env_threads: int = 1
+
+    def __post_init__(self) -> None:
+        _check_numbers(self)
+        _require(self.n_envs >= 1, "n_envs", self.n_envs, "must be at least 1")
+        _require(
+            self.total_timesteps >= 1, "total_timesteps", self.total_timesteps, "must be positive"
+        )
+        _require(self.torch_threads >= 1, "torch_threads", self.torch_threads, "must be at least 1")
+        _require(self.env_threads >= 1, "env_threads", self.env_threads, "must be at least 1")
+
+    def as_dict(self) -> dict[str, Any]:
+        """YAML-friendly form (what the run folder freezes)."""
+        out = dataclasses.asdict(self)
+        out["ppo"]["net_arch"] = list(self.ppo.net_arch)
+        return out
+
+
+def _require(ok: bool, name: str, value: Any, why: str) -> None:
+    if not ok:
+        raise ValueError(f"{name}={value!r}: {why}")
+
+
+def _check_numbers(obj: Any) -> None:
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if f.type == "int":
+            ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+            _require(ok, f.name, value, "must be a non-negative integer")
+        elif f.type == "float":
+            ok = (
+                isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+            )
+            _require(ok, f.name, value, "must be a finite number")
+            object.__setattr__(obj, f.name, float(value))
+        elif f.type == "bool":
+            _require(isinstance(value, bool), f.name, value, "must be true or false")
+
+
+def _section(cls, data: Any, name: str):
+    if data is None:
+        return cls()
+    if not isinstance(data, dict):
+        raise ValueError(f"{name} must be a mapping, got {data!r}")
+    check_keys(data, {f.name for f in fields(cls)}, f"key in {name}")
+    return cls(**data)
+
+
+def parse_train_config(data: dict[str, Any], source: str = "config") -> TrainConfig:
+    """Validate a training mapping (as read from YAML)."""
+    top = {f.name for f in fields(TrainConfig)}
+    try:
+        check_keys(data, top, "key")
+        env_id, env_kwargs = env_section(
+            {k: data[k] for k in ("env_id", "env_kwargs") if k in data}, source
+        )
+        rest = {k: v for k, v in data.items() if k not in ("env_id", "env_kwargs", "ppo", "eval")}
+        return TrainConfig(
+            env_id=env_id,
+            env_kwargs=env_kwargs,
+            ppo=_section(PPOParams, data.get("ppo"), "ppo"),
+            eval=_section(EvalParams, data.get("eval"), "eval"),
+            **rest,
+        )
+    except ValueError as error:
+        message = str(error)
+        raise ValueError(
+            message if message.startswith(source) else f"{source}: {message}"
+        ) from None
+
+
+def load_train_config(
+    path: str | Path | None = None, overrides: dict[str, Any] | None = None
+) -> TrainConfig:
+    """Load a training YAML (the default config if None), then apply ``overrides``.
+
+    ``overrides`` maps top-level keys (``total_timesteps``, ``seed``, ``n_envs``, ``env_id``)
+    to values and ``env_kwargs`` to a mapping merged over the file's.
+    """
+    path = Path(path) if path is not None else DEFAULT_TRAIN_CONFIG
+    if not path.suffix and not path.exists():
+        path = CONFIG_DIR / "train" / f"{path}.yaml"
+    data = read_yaml(path)
+    for key, value in (overrides or {}).items():
+        if key == "env_kwargs":
+            data["env_kwargs"] = {**(data.get("env_kwargs") or {}), **value}
+        else:
+            data[key] = value
+    return parse_train_config(data, str(path))

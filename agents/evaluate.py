@@ -1,0 +1,452 @@
+"""``massprops evaluate``: any mix of policies on the same held-out plants and gyro noise.
+
+Every policy runs one episode on each of COUNT plants: vector env i is reset with seed
+START + i, which fixes its plant (drawn from the env's distribution) and all its gyro noise,
+so every policy meets exactly the same plants and noise. The triple spin-up is always
+evaluated: every policy's median eps(I) is reported as a ratio to it.
+
+Policies: a trained model (a .zip, or a run folder: its best_model.zip, else final_model.zip;
+the run's env config is used), "single", "triple", "thrusting" (the paper's maneuvers),
+"random", "coast", "openloop" (a CEM-optimized jet timeline from training plants; or the path
+of a saved plan .json) and "greedy" (a model-based information planner).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from agents.rollout import (
+    CoastPolicy,
+    EpisodeResults,
+    RandomPolicy,
+    SB3Policy,
+    ScriptedPolicy,
+    rollout,
+)
+from massprops_env.config import ENV_DEFAULTS, INERTIA_ENV_ID, EnvConfig
+
+SCRIPTED = ("single", "triple", "thrusting")
+SIMPLE = ("random", "coast")
+PLANNERS = ("openloop", "greedy")
+KNOWN_NAMES = SCRIPTED + SIMPLE + PLANNERS
+REFERENCE = "triple"
+RESULT_KEYS = (
+    "eps_I_median", "eps_I_mean", "eps_I_p10", "eps_I_p90", "eps_R_median", "cond_median",
+    "jet_seconds_mean", "peak_rate_deg_s", "rate_violations", "ratio_to_triple",
+)  # fmt: skip
+
+
+def parse_seeds(text: str) -> tuple[int, int]:
+    """``START:COUNT`` -> (start, count); ValueError naming what is wrong."""
+    parts = str(text).split(":")
+    try:
+        start, count = (int(p) for p in parts) if len(parts) == 2 else (None, None)
+    except ValueError:
+        start = count = None
+    if start is None or start < 0 or count < 1:
+        raise ValueError(f"--seeds {text!r}: expected START:COUNT with START >= 0 and COUNT >= 1")
+    return start, count
+
+
+def parse_policy_list(text: str) -> list[str]:
+    """Comma-separated policy specs, each checked by `check_policy_spec`."""
+    specs = [s.strip() for s in str(text).split(",") if s.strip()]
+    for spec in specs:
+        check_policy_spec(spec)
+    return specs
+
+
+def check_policy_spec(spec: str) -> None:
+    """ValueError unless ``spec`` names a known policy or an existing model / plan file."""
+    if spec in KNOWN_NAMES:
+        return
+    path = Path(spec)
+    looks_like_path = path.suffix in (".zip", ".json") or "/" in spec or path.exists()
+    if not looks_like_path:
+        raise ValueError(
+            f"unknown policy {spec!r}; known: {', '.join(KNOWN_NAMES)}, or a model .zip / run "
+            "folder / openloop plan .json"
+        )
+    if not path.exists():
+        raise ValueError(f"policy file {spec!r} does not exist")
+    if path.is_dir() and model_in_run(path) is None:
+        raise ValueError(f"run folder {spec!r} holds no best_model.zip or final_model.zip")
+
+
+def model_in_run(folder: Path) -> Path | None:
+    for name in ("best_model.zip", "final_model.zip"):
+        if (folder / name).exists():
+            return folder / name
+    return None
+
+
+def run_env_config(spec: str) -> tuple[str, dict[str, Any]] | None:
+    """(env_id, env_kwargs) a trained model was trained with, if its run folder says."""
+    path = Path(spec)
+    folder = path if path.is_dir() else path.parent
+    config = folder / "config.yaml"
+    if path.suffix == ".json" or not config.exists():
+        return None
+    data = yaml.safe_load(config.read_text())
+    return data["env_id"], data["env_kwargs"]
+
+
+def policy_name(spec: str) -> str:
+    if spec in KNOWN_NAMES:
+        return spec
+    path = Path(spec)
+    if path.suffix == ".json":
+        return f"openloop:{path.stem}"
+    return path.name if path.is_dir() else path.stem
+
+
+def make_policy(spec: str, env_id: str, env_kwargs: dict[str, Any]):
+    """The policy object for ``spec`` (see the module docstring)."""
+    check_policy_spec(spec)
+    if spec in SCRIPTED:
+        return ScriptedPolicy(spec)
+    if spec == "random":
+        return RandomPolicy(seed=0)
+    if spec == "coast":
+        return CoastPolicy()
+    path = Path(spec)
+    if spec in PLANNERS or path.suffix == ".json":
+        from agents.baselines import make_baseline
+
+        if spec in PLANNERS:
+            return make_baseline(spec, env_id, env_kwargs)
+        return make_baseline("openloop", env_id, env_kwargs, plan_path=path)
+    from stable_baselines3 import PPO
+
+    model_path = model_in_run(path) if path.is_dir() else path
+    model = PPO.load(model_path, device="cpu")
+    obs_rms = None
+    stats = model_path.parent / (
+        "best_vecnormalize.pkl" if model_path.name == "best_model.zip" else "vecnormalize.pkl"
+    )
+    if stats.exists():
+        import pickle
+
+        with stats.open("rb") as handle:
+            obs_rms = pickle.load(handle).obs_rms
+    return SB3Policy(model, name=policy_name(spec), obs_rms=obs_rms)
+
+
+@dataclass(frozen=True, eq=False)
+class PolicyResult:
+    name: str
+    results: EpisodeResults
+
+    def summary(self, reference_median: float) -> dict[str, Any]:
+        r = self.results
+        p10, median, p90 = np.percentile(r.eps_I, [10, 50, 90])
+        return {
+            "eps_I_median": float(median),
+            "eps_I_mean": float(np.mean(r.eps_I)),
+            "eps_I_p10": float(p10),
+            "eps_I_p90": float(p90),
+            "eps_R_median": None if r.eps_R is None else float(np.median(r.eps_R)),
+            "cond_median": float(np.median(r.cond)),
+            "jet_seconds_mean": float(np.mean(r.jet_seconds)),
+            "peak_rate_deg_s": float(np.max(r.peak_rate_deg_s)),
+            "rate_violations": int(np.sum(r.rate_violation)),
+            "ratio_to_triple": float(median / reference_median),
+        }
+
+
+def _evaluate_one(
+    spec: str, env_id: str, env_kwargs: dict[str, Any], seeds: tuple[int, int], threads: int | None
+):
+    from massprops_env.vector_env import SaferVectorEnv
+
+    if threads is not None:
+        import numba
+        import torch
+
+        numba.set_num_threads(threads)
+        torch.set_num_threads(threads)
+    start, count = seeds
+    env = SaferVectorEnv(num_envs=count, **env_kwargs)
+    policy = make_policy(spec, env_id, env_kwargs)
+    return PolicyResult(policy_name(spec), rollout(policy, env, seed=start))
+
+
+def evaluate_policies(
+    specs: list[str],
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    seeds: tuple[int, int],
+    processes: int = 1,
+) -> dict[str, PolicyResult]:
+    """Evaluate every spec (plus the triple spin-up) on the same plants; by name, in order."""
+    specs = list(dict.fromkeys([*specs, REFERENCE] if REFERENCE not in specs else specs))
+    for spec in specs:
+        check_policy_spec(spec)
+        trained = run_env_config(spec)
+        if trained is not None and (
+            trained[0] != env_id
+            or EnvConfig(**_tupled(trained[1])) != EnvConfig(**_tupled(env_kwargs))
+        ):
+            raise ValueError(
+                f"{spec!r} was trained on {trained[0]} with other env kwargs than this "
+                "evaluation's; evaluate it on its own env (omit --env-id / --env-kwarg)"
+            )
+    if processes > 1:
+        with ProcessPoolExecutor(max_workers=processes) as pool:
+            futures = [pool.submit(_evaluate_one, s, env_id, env_kwargs, seeds, 1) for s in specs]
+            done = [f.result() for f in futures]
+    else:
+        done = [_evaluate_one(s, env_id, env_kwargs, seeds, None) for s in specs]
+    return {result.name: result for result in done}
+
+
+def _tupled(kwargs: dict[str, Any]) -> dict[str, Any]:
+    out = dict(kwargs)
+    if isinstance(out.get("gyro_bias_deg_s"), list):
+        out["gyro_bias_deg_s"] = tuple(out["gyro_bias_deg_s"])
+    return out
+
+
+def summarize(
+    results: dict[str, PolicyResult], env_id: str, seeds: tuple[int, int]
+) -> dict[str, Any]:
+    reference = float(np.median(results[REFERENCE].results.eps_I))
+    return {
+        "env_id": env_id,
+        "seeds": [seeds[0], seeds[1]],
+        "policies": {name: r.summary(reference) for name, r in results.items()},
+    }
+
+
+def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
+    """The comparison table (plain text, or Markdown)."""
+    full = any(p["eps_R_median"] is not None for p in summary["policies"].values())
+    headers = ["policy", "ε(I) median %", "mean", "p10", "p90"]
+    headers += ["ε(R) median %"] if full else []
+    headers += ["cond median", "jet-s mean", "peak deg/s", "rate viol.", "ε(I) / triple"]
+    rows = []
+    for name, p in summary["policies"].items():
+        row = [
+            name,
+            _g(p["eps_I_median"]),
+            _g(p["eps_I_mean"]),
+            _g(p["eps_I_p10"]),
+            _g(p["eps_I_p90"]),
+        ]
+        row += [_g(p["eps_R_median"])] if full else []
+        row += [_g(p["cond_median"]), f"{p['jet_seconds_mean']:.1f}", f"{p['peak_rate_deg_s']:.1f}"]
+        row += [str(p["rate_violations"]), f"{p['ratio_to_triple']:.3f}"]
+        rows.append(row)
+    if markdown:
+        lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines)
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
+
+    def line(cells: list[str]) -> str:
+        aligned = (
+            c.ljust(w) if i == 0 else c.rjust(w)
+            for i, (c, w) in enumerate(zip(cells, widths, strict=True))
+        )
+        return "  ".join(aligned)
+
+    out = [line(headers), line(["-" * w for w in widths])] + [line(r) for r in rows]
+    start, count = summary["seeds"]
+    out.append(
+        f"{summary['env_id']}: {count} held-out plants and noise seeds "
+        f"{start}..{start + count - 1}, the same for every policy"
+    )
+    return "\n".join(out)
+
+
+def _g(value: float | None) -> str:
+    if value is None:
+        return "–"
+    return f"{value:.3g}" if abs(value) < 1e4 else f"{value:.2e}"
+
+
+def write_outputs(
+    summary: dict[str, Any], results: dict[str, PolicyResult], out_dir: Path, config: EnvConfig
+) -> None:
+    """evaluation.json, evaluation.csv, evaluation.md and the plots into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "evaluation.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out_dir / "evaluation.md").write_text(format_table(summary, markdown=True) + "\n")
+    with (out_dir / "evaluation.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["policy", *RESULT_KEYS])
+        for name, p in summary["policies"].items():
+            writer.writerow([name, *("" if p[k] is None else p[k] for k in RESULT_KEYS)])
+    write_plots(results, out_dir, config)
+
+
+def write_plots(results: dict[str, PolicyResult], out_dir: Path, config: EnvConfig) -> None:
+    """eps_box.png (eps per policy) and episode.png (one episode: a learned or the first
+    policy beside the triple spin-up: rates, firings, cond)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(results)
+    parts = [("ε(I)", [results[n].results.eps_I for n in names])]
+    if results[names[0]].results.eps_R is not None:
+        parts.append(("ε(R)", [results[n].results.eps_R for n in names]))
+    fig, axes = plt.subplots(
+        1, len(parts), figsize=(1.2 + 0.9 * len(names) * len(parts), 3.8), dpi=110, squeeze=False
+    )
+    for ax, (label, data) in zip(axes[0], parts, strict=True):
+        ax.boxplot(
+            [np.maximum(d, 1e-6) for d in data],
+            whis=(10, 90),
+            showfliers=True,
+            flierprops={"markersize": 2},
+        )
+        ax.set_xticks(range(1, len(names) + 1), names, rotation=30, ha="right", fontsize=8)
+        ax.set_yscale("log")
+        ax.set_ylabel(f"final {label}, %")
+        ax.grid(True, axis="y", which="both", alpha=0.3)
+    axes[0][0].set_title(
+        f"{len(results[names[0]].results.eps_I)} held-out plants (whiskers p10-p90)", fontsize=9
+    )
+    fig.tight_layout()
+    fig.savefig(out_dir / "eps_box.png")
+    plt.close(fig)
+
+    learned = [n for n in names if n not in KNOWN_NAMES and not n.startswith("openloop:")]
+    shown = [learned[0] if learned else names[0], REFERENCE]
+    fig, axes = plt.subplots(3, 2, figsize=(10, 6.4), dpi=100, sharex=True)
+    dt = 1.0 / config.gyro_rate_hz
+    families = ("roll", "pitch", "yaw", "x", "y", "z")
+    for col, name in enumerate(shown):
+        trace = results[name].results.trace
+        t_end = np.asarray(trace["t"])
+        samples = np.concatenate(trace["samples"]) if trace["samples"] else np.zeros((0, 3))
+        k = samples.shape[0] // max(len(t_end), 1)
+        times = (
+            np.concatenate(
+                [te - config.decision_interval + dt * np.arange(1, k + 1) for te in t_end]
+            )
+            if k
+            else []
+        )
+        ax = axes[0][col]
+        for axis, color in zip(range(3), ("C0", "C1", "C2"), strict=True):
+            ax.plot(
+                times, np.rad2deg(samples[:, axis]), color=color, lw=0.8, label=f"ω{'xyz'[axis]}"
+            )
+        ax.set_ylabel("rate, deg/s")
+        ax.set_title(f"{name}: plant 0", fontsize=10)
+        ax.legend(fontsize=7, loc="upper right")
+        ax = axes[1][col]
+        for te, fired in zip(t_end, trace["fired"], strict=True):
+            for part in fired:
+                row = families.index(part[1:])
+                ax.broken_barh(
+                    [(te - config.decision_interval, config.decision_interval)],
+                    (row - 0.4, 0.8),
+                    color="C3" if part[0] == "+" else "C0",
+                )
+        ax.set_yticks(range(6), families)
+        ax.set_ylabel("firing (+ red, - blue)")
+        ax = axes[2][col]
+        ax.semilogy(t_end, np.minimum(trace["cond"], 1e9), "k.-", lw=0.8, ms=3)
+        ax.set_ylabel("cond(Φ)")
+        ax.set_xlabel("t, s")
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out_dir / "episode.png")
+    plt.close(fig)
+
+
+def evaluate_and_report(
+    specs: list[str], env_id: str, env_kwargs: dict[str, Any], seeds: tuple[int, int],
+    out_dir: Path | None = None, processes: int = 1,
+) -> dict[str, Any]:  # fmt: skip
+    """Evaluate, print the table, write the outputs (if ``out_dir``); returns the summary."""
+    results = evaluate_policies(specs, env_id, env_kwargs, seeds, processes)
+    summary = summarize(results, env_id, seeds)
+    print(format_table(summary))
+    if out_dir is not None:
+        write_outputs(summary, results, Path(out_dir), EnvConfig(**_tupled(env_kwargs)))
+        print(f"wrote {out_dir}/evaluation.json, .csv, .md, eps_box.png, episode.png")
+    return summary
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "policies",
+        nargs="+",
+        help=f"{', '.join(KNOWN_NAMES)}, a model .zip or run folder, or an openloop plan .json",
+    )
+    parser.add_argument(
+        "--env-id",
+        choices=sorted(ENV_DEFAULTS),
+        help="env (default: the trained model's, else the inertia env)",
+    )
+    parser.add_argument(
+        "--env-kwarg",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one env kwarg (repeatable)",
+    )
+    parser.add_argument(
+        "--seeds",
+        default="100000:200",
+        metavar="START:COUNT",
+        help="held-out plants and noise seeds (default: %(default)s)",
+    )
+    parser.add_argument("--json", type=Path, help="write the results as JSON here")
+    parser.add_argument(
+        "--out", type=Path, help="folder for evaluation.json/.csv/.md and the plots"
+    )
+    parser.add_argument(
+        "--processes",
+        type=int,
+        default=1,
+        help="evaluate policies in this many processes (default 1)",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int:
+    from agents.train import parse_env_kwarg
+
+    parser = build_parser(prog)
+    args = parser.parse_args(argv)
+    try:
+        seeds = parse_seeds(args.seeds)
+        for spec in args.policies:
+            check_policy_spec(spec)
+        if args.processes < 1:
+            raise ValueError(f"--processes {args.processes}: must be at least 1")
+        trained = next((c for c in map(run_env_config, args.policies) if c is not None), None)
+        env_id = args.env_id or (trained[0] if trained else INERTIA_ENV_ID)
+        base = trained[1] if trained and trained[0] == env_id else ENV_DEFAULTS[env_id].as_kwargs()
+        overrides = dict(parse_env_kwarg(text) for text in args.env_kwarg)
+        env_kwargs = EnvConfig.from_kwargs(base, **overrides).as_kwargs()
+        summary = evaluate_and_report(
+            args.policies, env_id, env_kwargs, seeds, args.out, args.processes
+        )
+    except (ValueError, argparse.ArgumentTypeError) as error:
+        parser.error(str(error))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,358 @@
+"""``massprops train``: PPO (stable-baselines3) on the native vector env, from a YAML config.
+
+The whole wrapper stack, in one place (`build_training_env`):
+
+    SaferVectorEnv(N)  ->  SaferSB3VecEnv  ->  VecMonitor  [->  VecNormalize(obs)]
+
+A run folder holds the frozen config (config.yaml), the exact command (command.txt), the final
+and best models, periodic checkpoints, TensorBoard logs, the validation curve
+(evaluations.npz, training_curve.png) and VecNormalize statistics if used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from agents.config import DEFAULT_TRAIN_CONFIG, TrainConfig, load_train_config
+from massprops_env.config import ENV_DEFAULTS
+
+RUNS_DIR = Path("runs")
+
+
+def parse_env_kwarg(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` with VALUE read as YAML (numbers, booleans, lists)."""
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"--env-kwarg {text!r}: expected KEY=VALUE")
+    key, value = text.split("=", 1)
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as error:
+        raise argparse.ArgumentTypeError(f"--env-kwarg {text!r}: bad value ({error})") from None
+
+
+def build_training_env(config: TrainConfig, n_envs: int | None = None, seed: int | None = None):
+    """The SB3 VecEnv a run trains on (see the module docstring for the stack)."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from massprops_env.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(config.env_id, n_envs or config.n_envs, **config.env_kwargs)
+    venv.seed(config.seed if seed is None else seed)
+    return VecMonitor(venv)
+
+
+def set_threads(config: TrainConfig) -> None:
+    """One torch and one numba thread by default: PPO's update and the env's step alternate,
+    and on two cores a second thread each only adds contention (spinning OpenMP workers)."""
+    import numba
+    import torch
+
+    torch.set_num_threads(config.torch_threads)
+    numba.set_num_threads(min(config.env_threads, numba.config.NUMBA_NUM_THREADS))
+
+
+def make_validation_callback(config: TrainConfig, run_dir: Path, vecnormalize=None):
+    """Every ``eval.freq`` steps, run the deterministic policy on the same validation plants
+    (seeds eval.seed ...) and keep the model with the lowest median error as best_model.zip.
+
+    The score is the median of log10 eps (eps_I; in the full env the mean of log10 eps_I and
+    log10 eps_R), the quantity the evaluation reports, not the mean return.
+    """
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.rollout import SB3Policy, rollout
+    from massprops_env.vector_env import SaferVectorEnv
+
+    class _Validation(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.env = SaferVectorEnv(num_envs=config.eval.n_episodes, **config.env_kwargs)
+            self.every = max(config.eval.freq // config.n_envs, 1)
+            self.best = np.inf
+            self.history: dict[str, list] = {
+                "timesteps": [],
+                "eps_I_median": [],
+                "eps_R_median": [],
+                "score": [],
+            }
+
+        def _on_step(self) -> bool:
+            if self.n_calls % self.every == 0:
+                self.evaluate()
+            return True
+
+        def evaluate(self) -> float:
+            obs_rms = vecnormalize.obs_rms if vecnormalize is not None else None
+            results = rollout(
+                SB3Policy(self.model, obs_rms=obs_rms), self.env, seed=config.eval.seed
+            )
+            log_eps = np.log10(np.maximum(results.eps_I, 1e-12))
+            eps_r = None
+            if results.eps_R is not None:
+                log_eps = 0.5 * (log_eps + np.log10(np.maximum(results.eps_R, 1e-12)))
+                eps_r = float(np.median(results.eps_R))
+            # A rate-limit violation counts as a 100 % error.
+            log_eps = np.where(results.rate_violation, 2.0, log_eps)
+            score = float(np.median(log_eps))
+            h = self.history
+            h["timesteps"].append(self.num_timesteps)
+            h["eps_I_median"].append(float(np.median(results.eps_I)))
+            h["eps_R_median"].append(np.nan if eps_r is None else eps_r)
+            h["score"].append(score)
+            np.savez(run_dir / "evaluations.npz", **{k: np.asarray(v) for k, v in h.items()})
+            self.logger.record("eval/eps_I_median", h["eps_I_median"][-1])
+            if eps_r is not None:
+                self.logger.record("eval/eps_R_median", eps_r)
+            self.logger.record("eval/rate_violations", int(results.rate_violation.sum()))
+            if score < self.best:
+                self.best = score
+                self.model.save(run_dir / "best_model.zip")
+                if vecnormalize is not None:
+                    vecnormalize.save(str(run_dir / "best_vecnormalize.pkl"))
+            return score
+
+    return _Validation()
+
+
+def write_training_curve(run_dir: Path, config: TrainConfig) -> Path | None:
+    """training_curve.png: the validation median error and the episode return against steps."""
+    path = run_dir / "evaluations.npz"
+    if not path.exists():
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = np.load(path)
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=110)
+    ax.semilogy(data["timesteps"], data["eps_I_median"], "o-", label="validation median ε(I)")
+    if np.isfinite(data["eps_R_median"]).any():
+        ax.semilogy(data["timesteps"], data["eps_R_median"], "s-", label="validation median ε(R)")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("ε, %")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title(f"PPO on {config.env_id}: {config.eval.n_episodes} validation plants")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = run_dir / "training_curve.png"
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def train(
+    config: TrainConfig,
+    run_dir: Path,
+    command: str | None = None,
+    resume: Path | None = None,
+    progress_bar: bool = True,
+) -> Path:
+    """Train PPO as ``config`` says into ``run_dir``; returns the final model's path."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    set_threads(config)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(config.as_dict(), sort_keys=False))
+    (run_dir / "command.txt").write_text((command or "") + "\n")
+    venv = build_training_env(config)
+    vecnormalize = None
+    if config.normalize_observations:
+        if resume is not None and (resume_dir(resume) / "vecnormalize.pkl").exists():
+            venv = VecNormalize.load(str(resume_dir(resume) / "vecnormalize.pkl"), venv)
+        else:
+            venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
+        vecnormalize = venv
+    if resume is not None:
+        model = PPO.load(
+            resume_model(resume), env=venv, device="cpu", tensorboard_log=str(run_dir / "tb")
+        )
+        remaining = config.total_timesteps - model.num_timesteps
+        if remaining <= 0:
+            raise ValueError(
+                f"--resume: the model has trained {model.num_timesteps} steps already; "
+                f"raise --total-timesteps above that to continue"
+            )
+    else:
+        model = PPO(
+            "MlpPolicy", venv, seed=config.seed, device="cpu", verbose=0,
+            tensorboard_log=str(run_dir / "tb"), **config.ppo.sb3_kwargs(),
+        )  # fmt: skip
+        remaining = config.total_timesteps
+    callbacks = [make_validation_callback(config, run_dir, vecnormalize)]
+    if config.checkpoint_freq > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(config.checkpoint_freq // config.n_envs, 1),
+                save_path=str(run_dir / "checkpoints"),
+                name_prefix="ppo",
+                save_vecnormalize=config.normalize_observations,
+            )
+        )
+    start = time.perf_counter()
+    model.learn(
+        total_timesteps=remaining,
+        callback=CallbackList(callbacks),
+        progress_bar=progress_bar,
+        reset_num_timesteps=resume is None,
+        tb_log_name="ppo",
+    )
+    callbacks[0].evaluate()  # the final model is a candidate for best too
+    seconds = time.perf_counter() - start
+    model.save(run_dir / "final_model.zip")
+    if vecnormalize is not None:
+        vecnormalize.save(str(run_dir / "vecnormalize.pkl"))
+    write_training_curve(run_dir, config)
+    summary = {
+        "timesteps": int(model.num_timesteps),
+        "wall_seconds": round(seconds, 1),
+        "steps_per_second": round(remaining / seconds, 1),
+        "best_validation_score": callbacks[0].best,
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    venv.close()
+    return run_dir / "final_model.zip"
+
+
+def resume_dir(path: Path) -> Path:
+    return path if path.is_dir() else path.parent
+
+
+def resume_model(path: Path) -> Path:
+    """The model to resume: a .zip, or a run folder's final (else newest checkpoint) model."""
+    if path.is_file():
+        return path
+    if path.is_dir():
+        if (path / "final_model.zip").exists():
+            return path / "final_model.zip"
+        checkpoints = sorted((path / "checkpoints").glob("*.zip"), key=lambda p: p.stat().st_mtime)
+        if checkpoints:
+            return checkpoints[-1]
+    raise ValueError(f"--resume {str(path)!r}: no model zip there (a .zip or a run folder)")
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description="Train a PPO excitation policy on a SAFER env from a YAML config, then "
+        "compare it with the paper's triple spin-up and the other baselines on held-out plants.",
+    )
+    parser.add_argument(
+        "config", nargs="?", default=str(DEFAULT_TRAIN_CONFIG),
+        help="training YAML (default: configs/train/default.yaml; a bare name looks in "
+        "configs/train/)",
+    )  # fmt: skip
+    parser.add_argument("--total-timesteps", type=_positive_int, help="override total_timesteps")
+    parser.add_argument("--seed", type=_non_negative_int, help="override seed")
+    parser.add_argument("--n-envs", type=_positive_int, help="override n_envs")
+    parser.add_argument("--env-id", choices=sorted(ENV_DEFAULTS), help="override env_id")
+    parser.add_argument(
+        "--env-kwarg", action="append", type=parse_env_kwarg, default=[], metavar="KEY=VALUE",
+        help="override one env kwarg (repeatable), e.g. --env-kwarg estimator=bias_compensated",
+    )  # fmt: skip
+    parser.add_argument("--output", type=Path, help="run folder (default: runs/<config>-<time>)")
+    parser.add_argument("--resume", type=Path, help="continue from a model zip or run folder")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--evaluate", default="triple,single,random,coast,greedy", metavar="POLICIES",
+        help="after training, compare the trained policy with these on held-out plants "
+        "(comma-separated, '' for none; default: %(default)s)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--eval-seeds", default="100000:200", metavar="START:COUNT",
+        help="held-out plants of that comparison (default: %(default)s)",
+    )  # fmt: skip
+    return parser
+
+
+def _positive_int(text: str) -> int:
+    value = _int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive integer")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = _int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a non-negative integer")
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(float(text)) if float(text).is_integer() else int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+
+
+def main(argv: list[str] | None = None, prog: str = "massprops train") -> int:
+    parser = build_parser(prog)
+    args = parser.parse_args(argv)
+    overrides: dict[str, Any] = {}
+    for key, flag in (
+        ("total_timesteps", "total_timesteps"),
+        ("seed", "seed"),
+        ("n_envs", "n_envs"),
+        ("env_id", "env_id"),
+    ):
+        if getattr(args, flag) is not None:
+            overrides[key] = getattr(args, flag)
+    if args.env_kwarg:
+        overrides["env_kwargs"] = dict(args.env_kwarg)
+    try:
+        config = load_train_config(args.config, overrides)
+    except ValueError as error:
+        parser.error(str(error))
+    from agents.evaluate import parse_policy_list, parse_seeds
+
+    try:
+        seeds = parse_seeds(args.eval_seeds)
+        compare = parse_policy_list(args.evaluate)
+    except ValueError as error:
+        parser.error(str(error))
+    if args.resume is not None and not args.resume.exists():
+        parser.error(f"--resume {str(args.resume)!r} does not exist")
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir = args.output or RUNS_DIR / f"{Path(args.config).stem}-{stamp}"
+    command = shlex.join(
+        [prog.split()[0], *prog.split()[1:], *(argv if argv is not None else sys.argv[1:])]
+    )
+    try:
+        train(
+            config, run_dir, command=command, resume=args.resume, progress_bar=not args.no_progress
+        )
+    except ValueError as error:
+        parser.error(str(error))
+    summary = json.loads((run_dir / "summary.json").read_text())
+    print(
+        f"trained {summary['timesteps']} steps in {summary['wall_seconds']} s "
+        f"({summary['steps_per_second']} steps/s); run folder: {run_dir}"
+    )
+    if compare:
+        from agents.evaluate import evaluate_and_report
+
+        evaluate_and_report(
+            [str(run_dir), *compare],
+            config.env_id,
+            config.env_kwargs,
+            seeds,
+            out_dir=run_dir / "evaluation",
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

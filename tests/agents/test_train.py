@@ -1,0 +1,132 @@
+"""Training: a tiny run end to end, determinism, save/load/resume, config and CLI errors."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from stable_baselines3 import PPO
+
+from agents.config import PPOParams, load_train_config
+from agents.train import main, train
+
+TINY = {"total_timesteps": 2048, "n_envs": 4, "checkpoint_freq": 1024}
+
+
+def _tiny(**extra):
+    overrides = {**TINY, **extra}
+    config = load_train_config(overrides={k: v for k, v in overrides.items() if k != "eval"})
+    data = config.as_dict()
+    data["ppo"].update(n_steps=256, batch_size=256, n_epochs=2)
+    data["eval"].update(freq=1024, n_episodes=8)
+    from agents.config import parse_train_config
+
+    return parse_train_config(data)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("run")
+    train(_tiny(), run, command="massprops train (test)", progress_bar=False)
+    return run
+
+
+def test_tiny_run_writes_the_run_folder(tiny_run):
+    for name in (
+        "config.yaml",
+        "command.txt",
+        "final_model.zip",
+        "best_model.zip",
+        "evaluations.npz",
+        "training_curve.png",
+        "summary.json",
+    ):
+        assert (tiny_run / name).exists(), name
+    assert list((tiny_run / "checkpoints").glob("*.zip"))
+    assert list((tiny_run / "tb").rglob("events.out.tfevents.*"))
+    frozen = yaml.safe_load((tiny_run / "config.yaml").read_text())
+    assert frozen["total_timesteps"] == 2048 and frozen["env_id"] == "MassProps/SaferInertia-v0"
+    curve = np.load(tiny_run / "evaluations.npz")
+    assert curve["timesteps"][-1] >= 2048 and np.all(curve["eps_I_median"] > 0)
+    summary = json.loads((tiny_run / "summary.json").read_text())
+    assert summary["timesteps"] == 2048
+
+
+def test_same_seed_same_training_run(tiny_run, tmp_path):
+    again = tmp_path / "again"
+    train(_tiny(), again, progress_bar=False)
+    first = PPO.load(tiny_run / "final_model.zip", device="cpu").policy.state_dict()
+    second = PPO.load(again / "final_model.zip", device="cpu").policy.state_dict()
+    for key in first:
+        np.testing.assert_array_equal(first[key].numpy(), second[key].numpy())
+    other = tmp_path / "other"
+    train(_tiny(seed=1), other, progress_bar=False)
+    third = PPO.load(other / "final_model.zip", device="cpu").policy.state_dict()
+    assert any(not np.array_equal(first[k].numpy(), third[k].numpy()) for k in first)
+
+
+def test_resume_continues_the_step_count(tiny_run, tmp_path):
+    resumed = tmp_path / "resumed"
+    train(_tiny(total_timesteps=3072), resumed, resume=tiny_run, progress_bar=False)
+    model = PPO.load(resumed / "final_model.zip", device="cpu")
+    assert model.num_timesteps == 3072
+    with pytest.raises(ValueError, match="trained 2048 steps already"):
+        train(_tiny(total_timesteps=2048), tmp_path / "again", resume=tiny_run, progress_bar=False)
+
+
+def test_saved_model_loads_and_acts(tiny_run):
+    model = PPO.load(tiny_run / "best_model.zip", device="cpu")
+    action, _ = model.predict(
+        np.zeros(model.observation_space.shape, dtype=np.float32), deterministic=True
+    )
+    assert 0 <= int(action) < 13
+
+
+def test_cli_main_end_to_end_prints_the_comparison(tmp_path, capsys):
+    out = tmp_path / "cli_run"
+    code = main(
+        ["--total-timesteps", "1024", "--n-envs", "4", "--output", str(out), "--no-progress",
+         "--evaluate", "triple,coast", "--eval-seeds", "100000:8", "--env-kwarg", "jet_budget=20"]
+    )  # fmt: skip
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "triple" in printed and "coast" in printed and "ε(I) / triple" in printed
+    summary = json.loads((out / "evaluation" / "evaluation.json").read_text())
+    assert set(summary["policies"]) == {"cli_run", "triple", "coast"}
+    assert yaml.safe_load((out / "config.yaml").read_text())["env_kwargs"]["jet_budget"] == 20.0
+    assert (out / "command.txt").read_text().startswith("massprops train --total-timesteps 1024")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["nope.yaml"], "does not exist"),
+        (["--n-envs", "0"], "must be a positive integer"),
+        (["--env-kwarg", "jet_budjet=3"], "unknown env kwarg 'jet_budjet'"),
+        (["--env-kwarg", "plant"], "expected KEY=VALUE"),
+        (["--evaluate", "triple,wizard"], "unknown policy 'wizard'"),
+        (["--eval-seeds", "5:-1"], "START:COUNT"),
+        (["--resume", "/nonexistent/run"], "does not exist"),
+        (["--env-id", "MassProps/Nope-v0"], "invalid choice"),
+    ],
+)
+def test_cli_errors_name_the_problem(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_unknown_config_keys_and_values_are_named(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("env_id: MassProps/SaferInertia-v0\nppo:\n  learning_rat: 0.1\n")
+    with pytest.raises(ValueError, match="unknown key in ppo 'learning_rat'"):
+        load_train_config(path)
+    path.write_text("ppo:\n  gamma: 1.5\n")
+    with pytest.raises(ValueError, match="gamma=1.5"):
+        load_train_config(path)
+    path.write_text("n_envs: two\n")
+    with pytest.raises(ValueError, match="n_envs='two'"):
+        load_train_config(path)
+    with pytest.raises(ValueError, match="net_arch"):
+        PPOParams(net_arch=[64, 0])
