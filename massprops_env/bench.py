@@ -405,19 +405,8 @@ def _floor_loop(
 
 def _kernel_args(engine: EpisodeBatch, rows: np.ndarray) -> tuple:
     """`EpisodeBatch.step`'s kernel arguments for ``rows``, with fresh output arrays."""
-    b, est = engine.batch, engine.estimator
-    return (
-        engine.consts, rows, engine.table.moment_origin, engine.table.force,
-        engine.table.n_jets, engine.table.requested_jets, engine.noise, engine.spec.free_idx,
-        engine.spec.known_idx, est.known_values, _CHI_EXPONENTS, _CHI_COEFFS, engine.t_red,
-        engine.theta_scale, engine.w_true, engine.inertia, engine.inertia_inv, engine.com,
-        engine.theta_true, engine.steps, engine.jet_seconds, engine.peak_rate, engine.score,
-        est.w_prev, est.lin, est.g_prev, est.q, est.r_aug, est.corr, est.n_rows,
-        engine.theta_hat, engine.theta_sd, engine.sv, engine.status, engine.rates_obs,
-        engine.eps, engine.cond, np.empty(b), np.empty((b, 3), dtype=np.bool_),
-        np.empty(b, dtype=np.int64), np.empty((b, engine.obs_size), dtype=np.float32),
-        engine.samples,
-    )  # fmt: skip
+    b = engine.batch
+    return engine.kernel_args(rows, np.empty(b), np.empty((b, engine.obs_size), dtype=np.float32))
 
 
 @njit(cache=True)

@@ -80,7 +80,7 @@ class EnvConfig:
     gyro_noise_deg_s: float = 0.1
     gyro_bias_deg_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gyro_rate_hz: float = 50.0
-    n_substeps: int = 2
+    n_substeps: int = 1
     cond_weight: float = 0.5
     error_weight: float = 1.0
     propellant_cost: float = 0.0

@@ -26,13 +26,6 @@ def make_spaces(config: EnvConfig) -> tuple[spaces.Space, spaces.Box]:
     return action_space, spaces.Box(low, high, dtype=np.float32)
 
 
-def unbatch_info(info: dict[str, np.ndarray], i: int) -> dict[str, Any]:
-    """Body ``i``'s entries of a batched info dict: Python scalars or fresh arrays."""
-    return {
-        key: value[i].copy() if value.ndim > 1 else value[i].item() for key, value in info.items()
-    }
-
-
 class SaferEnv(gym.Env):
     """Excite SAFER with jet firings so that its onboard estimator learns its mass properties.
 
@@ -178,7 +171,7 @@ class SaferEnv(gym.Env):
             )
         out = self.engine.reset([0], [self.np_random], [plant])
         self._needs_reset = False
-        info = unbatch_info(out.info, 0)
+        info = self.engine.info_one(0)
         if self.render_mode is not None:
             self._history = [self._frame_record(info, ())]
         return out.obs[0], info
@@ -194,7 +187,7 @@ class SaferEnv(gym.Env):
         out = self.engine.step(np.asarray(action)[None])
         terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])
         self._needs_reset = terminated or truncated
-        info = unbatch_info(out.info, 0)
+        info = self.engine.info_one(0)
         if self.render_mode is not None:
             self._history.append(self._frame_record(info, fired_parts))
             if self.render_mode == "human" and (self._renderer is None or self._renderer.can_show):

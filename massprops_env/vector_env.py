@@ -88,14 +88,14 @@ class SaferVectorEnv(VectorEnv):
         plants = [options.get("plant")] * self.num_envs
         out = self.engine.reset(self._everyone, self._rngs, plants)
         self._started = True
-        return out.obs, self._vector_info(out.info)
+        return out.obs, self._vector_info(self.engine.info(self._everyone))
 
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         actions = self._checked_actions(actions)
         out = self.engine.step(actions)
-        obs, info = out.obs, self._vector_info(out.info)
+        obs, info = out.obs, self._vector_info(self.engine.info(self._everyone))
         terminated, truncated = out.terminated, out.truncated
         if self.max_episode_steps is not None:
             truncated = truncated | ((self.engine.steps >= self.max_episode_steps) & ~terminated)
@@ -115,7 +115,7 @@ class SaferVectorEnv(VectorEnv):
                 final_info[key], final_info[f"_{key}"] = masked, mask.copy()
             fresh = self.engine.reset(done, [self._rngs[i] for i in done])
             obs[done] = fresh.obs
-            for key, value in fresh.info.items():
+            for key, value in self.engine.info(done).items():
                 info[key][done] = value
             info.update(
                 final_obs=final_obs, _final_obs=mask, final_info=final_info, _final_info=mask.copy()

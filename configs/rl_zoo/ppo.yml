@@ -34,7 +34,7 @@ MassProps/SaferInertia-v0:
     - 0.0
     - 0.0
     gyro_rate_hz: 50.0
-    n_substeps: 2
+    n_substeps: 1
     cond_weight: 0.5
     error_weight: 1.0
     propellant_cost: 0.0
@@ -76,7 +76,7 @@ MassProps/SaferMassProps-v0:
     - 0.0
     - 0.0
     gyro_rate_hz: 50.0
-    n_substeps: 2
+    n_substeps: 1
     cond_weight: 0.5
     error_weight: 1.0
     propellant_cost: 0.0

@@ -108,7 +108,7 @@ def propagate(
     inertia: np.ndarray,
     moments: np.ndarray,
     dt: float,
-    n_substeps: int = 2,
+    n_substeps: int = 1,
     inertia_inv: np.ndarray | None = None,
 ) -> np.ndarray:
     """Integrate Eq. 1 for B bodies over K sample intervals with fixed-step RK4.

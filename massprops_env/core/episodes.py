@@ -17,6 +17,7 @@ so an episode's return is cond_weight (c_0 - c_T) + error_weight (e_0 - e_T) min
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -41,6 +42,7 @@ from massprops_env.core.params import GyroParams, MassProperties, inertia_to_the
 from massprops_env.core.plants import PlantDistribution
 from massprops_env.core.safer import MAX_JETS_PER_CYCLE, ROTATION_AXES, SaferModel
 
+RAD_TO_DEG = 180.0 / math.pi
 OBS_RATE_BOUND = 2.0
 """Rates are observed as w / rate limit, clipped to +-2."""
 OBS_ESTIMATE_BOUND = 5.0
@@ -106,7 +108,7 @@ def _step_body(
     """One decision interval of one body (state arrays are this body's; scalars in 1-arrays).
 
     ``noise`` (steps, K, 3) is this episode's gyro noise plus bias, drawn at reset. Writes
-    reward[0], done = [terminated, truncated, refused], fired_out[0] (jets fired), obs and
+    reward[0], done[:3] = [terminated, truncated, refused], fired_out[0] (jets fired), obs and
     the interval's gyro samples ``samples_out`` (K, 3).
     """
     estimate_com = consts[K_ESTIMATE_COM] > 0
@@ -231,13 +233,13 @@ def _observe_kernel(
 
 @dataclass(frozen=True, eq=False)
 class StepOutput:
-    """What a step (or reset) of B bodies gives: arrays with leading axis B."""
+    """What a step (or reset) of B bodies gives: arrays with leading axis B (the info comes
+    from `EpisodeBatch.info` or `EpisodeBatch.info_one`)."""
 
     obs: np.ndarray
     reward: np.ndarray
     terminated: np.ndarray
     truncated: np.ndarray
-    info: dict[str, np.ndarray]
 
 
 def observation_names(config: EnvConfig) -> list[str]:
@@ -339,6 +341,10 @@ class EpisodeBatch:
         self.samples = np.zeros((b, self.samples_per_step, 3))  # last interval's gyro samples
         self.eps = np.full((b, 2), 100.0)
         self._everyone = np.arange(b)
+        self.fired = np.zeros(b, dtype=np.int64)  # jets fired in the last step
+        # Last step's [rate limit exceeded, time up, firing refused, jet-select dropped part].
+        self.flags = np.zeros((b, 4), dtype=np.bool_)
+        self._axis_jets = np.array([2 if a in ROTATION_AXES else 1 for a in AXES])
 
     # ------------------------------------------------------------------ reset
     def draw_plant(self, rng: np.random.Generator, plant=None) -> tuple[np.ndarray, np.ndarray]:
@@ -390,35 +396,39 @@ class EpisodeBatch:
             index, self.consts, self.steps, self.jet_seconds, self.cond, self.theta_hat,
             self.theta_sd, self.theta_scale, self.rates_obs, obs,
         )  # fmt: skip
-        zeros = np.zeros(index.size, dtype=bool)
-        fired = np.zeros(index.size, dtype=np.int64)
-        info = self._info(index, fired, zeros, zeros, zeros)
-        return StepOutput(obs, np.zeros(index.size), zeros, zeros.copy(), info)
+        self.fired[mask] = 0
+        self.flags[mask] = False
+        zeros = np.zeros(index.size)
+        return StepOutput(obs, zeros, zeros.astype(bool), zeros.astype(bool))
 
     # ------------------------------------------------------------------ step
     def step(self, actions) -> StepOutput:
-        """Advance all B bodies by one decision interval under ``actions`` (B,) or (B, 6)."""
+        """Advance all B bodies by one decision interval under ``actions`` (B,) or (B, 6).
+
+        The step's info is then `info` (batched) or `info_one` (one body).
+        """
         rows = self.table.flat_index(actions)
         b = self.batch
-        reward, done = np.empty(b), np.empty((b, 3), dtype=np.bool_)
-        fired, obs = np.empty(b, dtype=np.int64), np.empty((b, self.obs_size), dtype=np.float32)
-        est = self.estimator
+        reward, obs = np.empty(b), np.empty((b, self.obs_size), dtype=np.float32)
         kernel = _step_parallel if b >= PARALLEL_MIN_BATCH else _step_serial
-        kernel(
+        kernel(*self.kernel_args(rows, reward, obs))
+        self.flags[:, 3] = self.table.rule_dropped[rows]
+        return StepOutput(obs, reward, self.flags[:, 0].copy(), self.flags[:, 1].copy())
+
+    def kernel_args(self, rows: np.ndarray, reward: np.ndarray, obs: np.ndarray) -> tuple:
+        """The step kernel's arguments: this batch's state, ``rows`` of the action table, and
+        the outputs ``reward`` (B,) and ``obs`` (B, n_obs)."""
+        est = self.estimator
+        return (
             self.consts, rows, self.table.moment_origin, self.table.force, self.table.n_jets,
             self.table.requested_jets, self.noise, self.spec.free_idx, self.spec.known_idx,
             est.known_values, _CHI_EXPONENTS, _CHI_COEFFS, self.t_red, self.theta_scale,
             self.w_true, self.inertia, self.inertia_inv, self.com, self.theta_true, self.steps,
             self.jet_seconds, self.peak_rate, self.score, est.w_prev, est.lin, est.g_prev, est.q,
             est.r_aug, est.corr, est.n_rows, self.theta_hat, self.theta_sd, self.sv,
-            self.status, self.rates_obs, self.eps, self.cond, reward, done, fired, obs,
+            self.status, self.rates_obs, self.eps, self.cond, reward, self.flags, self.fired, obs,
             self.samples,
         )  # fmt: skip
-        terminated, truncated = done[:, 0], done[:, 1]
-        info = self._info(
-            self._everyone, fired, done[:, 2], terminated, self.table.rule_dropped[rows]
-        )
-        return StepOutput(obs, reward, terminated, truncated, info)
 
     def jets_allowed(self) -> np.ndarray:
         """Jets the remaining propellant allows for one interval (B,), 0-4."""
@@ -432,15 +442,16 @@ class EpisodeBatch:
         allowed = self.jets_allowed()
         if self.table.mode == "discrete":
             return self.table.requested_jets[None, :] <= allowed[:, None]
-        size = np.array([2 if a in ROTATION_AXES else 1 for a in AXES])
-        ok = size[None, :] <= allowed[:, None]
+        ok = self._axis_jets[None, :] <= allowed[:, None]
         return np.stack([np.ones_like(ok), ok, ok], axis=-1).reshape(self.batch, 18)
 
     def rank_deficient(self) -> np.ndarray:
         """Phi's numerical rank is below the parameter count (B,)."""
         return self.sv[:, -1] <= self.spec.rank_tol * self.sv[:, 0]
 
-    def _info(self, index, fired, refused, violated, rule_dropped) -> dict[str, np.ndarray]:
+    def info(self, index: np.ndarray) -> dict[str, np.ndarray]:
+        """The last step's (or reset's) info of the bodies ``index``, batched (fresh arrays)."""
+        flags = self.flags[index]
         info = {
             "eps_I": self.eps[index, 0],
             "cond": self.cond[index],
@@ -449,12 +460,11 @@ class EpisodeBatch:
             "estimate_sd": self.theta_sd[index],
             "true_theta": self.theta_true[index],
             "jet_seconds_used": self.jet_seconds[index],
-            # Copies: these arrays must not alias what step returns (terminated is `violated`).
-            "jets_fired": np.array(fired, dtype=np.int64),
-            "firing_refused": np.array(refused, dtype=bool),
-            "jet_select_dropped": np.array(rule_dropped, dtype=bool),
-            "peak_rate_deg_s": np.rad2deg(self.peak_rate[index]),
-            "rate_limit_exceeded": np.array(violated, dtype=bool),
+            "jets_fired": self.fired[index],
+            "firing_refused": flags[:, 2],
+            "jet_select_dropped": flags[:, 3],
+            "peak_rate_deg_s": self.peak_rate[index] * RAD_TO_DEG,
+            "rate_limit_exceeded": flags[:, 0],
             "action_mask": self.action_masks()[index],
         }
         if self.spec.estimate_com:
@@ -462,4 +472,37 @@ class EpisodeBatch:
         if self.spec.compensate_bias:
             info["compensated"] = self.status[index, 1] > 0.5
             info["information_retained"] = self.status[index, 0]
+        return info
+
+    def info_one(self, b: int) -> dict:
+        """Body ``b``'s info as Python scalars and fresh arrays: the values of `info` for
+        that body, built without batched arrays (the single env's hot path)."""
+        flags, sv = self.flags[b], self.sv[b]
+        left = max(self.config.jet_budget - float(self.jet_seconds[b]), 0.0)
+        allowed = min(math.floor(left / self.config.decision_interval + 1e-9), MAX_JETS_PER_CYCLE)
+        if self.table.mode == "discrete":
+            mask = self.table.requested_jets <= allowed
+        else:
+            mask = np.repeat(self._axis_jets <= allowed, 3)
+            mask[0::3] = True
+        info = {
+            "eps_I": float(self.eps[b, 0]),
+            "cond": float(self.cond[b]),
+            "rank_deficient": bool(sv[-1] <= self.spec.rank_tol * sv[0]),
+            "estimate": self.theta_hat[b].copy(),
+            "estimate_sd": self.theta_sd[b].copy(),
+            "true_theta": self.theta_true[b].copy(),
+            "jet_seconds_used": float(self.jet_seconds[b]),
+            "jets_fired": int(self.fired[b]),
+            "firing_refused": bool(flags[2]),
+            "jet_select_dropped": bool(flags[3]),
+            "peak_rate_deg_s": float(self.peak_rate[b]) * RAD_TO_DEG,
+            "rate_limit_exceeded": bool(flags[0]),
+            "action_mask": mask,
+        }
+        if self.spec.estimate_com:
+            info["eps_R"] = float(self.eps[b, 1])
+        if self.spec.compensate_bias:
+            info["compensated"] = bool(self.status[b, 1] > 0.5)
+            info["information_retained"] = float(self.status[b, 0])
         return info

@@ -25,8 +25,8 @@ Least squares
 -------------
 The state is the upper-triangular factor R_aug of [Phi Y] (the square-root information form):
 batch by Householder QR of the whole record (Eq. 3b), incremental by Givens rotations that fold
-one row at a time (conditioning is never squared). Both are solved by the same routine: an SVD
-of R gives theta = R^+ z, cond(Phi), Phi's singular values, and the SDs
+one row at a time (conditioning is never squared). Both are solved by the same routine: a Jacobi SVD
+(one-sided Jacobi) of R gives theta = R^+ z, cond(Phi), Phi's singular values, and the SDs
 sd_i = s_hat sqrt((R^-1 R^-T)_ii), s_hat^2 = RSS / (N - p).
 
 Bias compensation (beyond the paper)
@@ -203,7 +203,8 @@ def givens_fold(r, row):
             continue
         a = r[i, i]
         rad = np.sqrt(a * a + b * b)  # no overflow risk at these magnitudes; hypot is slower
-        c, s = a / rad, b / rad
+        inv = 1.0 / rad
+        c, s = a * inv, b * inv
         r[i, i] = rad
         for j in range(i + 1, n):
             rij = r[i, j]
@@ -300,6 +301,66 @@ def _build_rows_body(
 
 
 @njit(cache=True)
+def jacobi_svd(a):
+    """Singular value decomposition a = U diag(s) V^T of a small square matrix.
+
+    One-sided (Hestenes) Jacobi: plane rotations orthogonalize the columns of a; their norms
+    are the singular values, which come out to high relative accuracy even when tiny. For the
+    6-9 parameter regressors here it is several times faster than a LAPACK call from compiled
+    code. Returns (U, s, V) with s descending; U's columns for zero singular values are zero.
+    """
+    p = a.shape[0]
+    w = a.copy()
+    v = np.eye(p)
+    for _ in range(60):
+        rotated = False
+        for i in range(p - 1):
+            for j in range(i + 1, p):
+                alpha, beta, gamma = 0.0, 0.0, 0.0
+                for k in range(p):
+                    alpha += w[k, i] * w[k, i]
+                    beta += w[k, j] * w[k, j]
+                    gamma += w[k, i] * w[k, j]
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                if abs(zeta) > 1e150:
+                    t = 0.5 / zeta
+                else:
+                    t = np.sign(zeta) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                    if zeta == 0.0:
+                        t = 1.0
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                s = c * t
+                for k in range(p):
+                    wi, wj = w[k, i], w[k, j]
+                    w[k, i] = c * wi - s * wj
+                    w[k, j] = s * wi + c * wj
+                    vi, vj = v[k, i], v[k, j]
+                    v[k, i] = c * vi - s * vj
+                    v[k, j] = s * vi + c * vj
+        if not rotated:
+            break
+    sv = np.empty(p)
+    for j in range(p):
+        acc = 0.0
+        for k in range(p):
+            acc += w[k, j] * w[k, j]
+        sv[j] = np.sqrt(acc)
+    order = np.argsort(-sv)
+    u_out, s_out, v_out = np.zeros((p, p)), np.empty(p), np.empty((p, p))
+    for col in range(p):
+        j = order[col]
+        s_out[col] = sv[j]
+        for k in range(p):
+            v_out[k, col] = v[k, j]
+            if sv[j] > 0.0:
+                u_out[k, col] = w[k, j] / sv[j]
+    return u_out, s_out, v_out
+
+
+@njit(cache=True)
 def solve_body(
     r_aug, n_rows, corr, t_red, compensate, rank_tol, trust_threshold, cond_cap,
     theta, sd, sv, status,
@@ -314,7 +375,7 @@ def solve_body(
     r = r_aug[:p, :p].copy()
     zvec = r_aug[:p, p].copy()
     rho = r_aug[p, p]
-    u, s, vt = np.linalg.svd(r)
+    u, s, v = jacobi_svd(r)
     for i in range(p):
         sv[i] = s[i]
     status[0] = 1.0
@@ -335,8 +396,8 @@ def solve_body(
         sj = s[j] if s[j] > floor else floor
         coeff = utz[j] / s[j] if s[j] > floor else 0.0
         for i in range(p):
-            theta[i] += vt[j, i] * coeff
-            sd[i] += (vt[j, i] / sj) ** 2
+            theta[i] += v[i, j] * coeff
+            sd[i] += (v[i, j] / sj) ** 2
     for i in range(p):
         sd[i] = np.sqrt(var * sd[i])
     smin = s[p - 1]

@@ -49,7 +49,7 @@ def simulate_maneuver(
     rngs: Sequence[np.random.Generator] | None = None,
     model: SaferModel | None = None,
     gyro: GyroParams | None = None,
-    n_substeps: int = 2,
+    n_substeps: int = 1,
 ) -> Record:
     """Fly ``maneuver`` from rest on every plant and sample the gyro.
 
