@@ -1,0 +1,700 @@
+"""Non-learning baselines for the PPO excitation policies: an offline-optimized open-loop jet
+timeline and a model-based greedy information planner.
+
+Both implement the `agents.rollout.Policy` protocol, so `rollout` evaluates them exactly as it
+evaluates the scripted maneuvers and the trained agents (same plants, same gyro noise).
+
+- ``openloop`` (`optimize_openloop`, `OpenLoopPlan`, `OpenLoopPolicy`): one action per
+  decision step, found by the cross-entropy method on *training* plants only (seeds from
+  ``plant_seed_base``, 900_000 by default, disjoint from evaluation near 100_000 and
+  validation near 500_000), then replayed blind on other plants. It is the strongest thing a
+  fixed maneuver can do under the env's budget: the paper's triple spin-up is one point of
+  its search space.
+- ``greedy`` (`GreedyPolicy`): each interval, the command whose predicted data most increase
+  the information of the onboard estimator's regressor, predicted with the *nominal* (Table 2)
+  model from the last measured rate; it reads the onboard estimator's state (which a real
+  planner would have), never the true plant or the true rates.
+
+`make_baseline` builds either by name.
+
+Held-out plants 100000-100199, default kwargs and settings: median eps (eps_I / eps_R in
+the full env) and jet-seconds used.
+
+| env | reference | openloop | greedy |
+|---|---|---|---|
+| SaferInertia-v0 | triple: 0.168 %, 30 | 0.052 %, 30 | 0.091 %, 30 |
+| SaferMassProps-v0 | thrusting: 3.37 / 3.63 %, 67 | 0.064 / 0.242 %, 61 | 0.078 / 0.239 %, 68 |
+
+No rate violation for either baseline (thrusting: 4 of 200).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from massprops_env.config import ENV_DEFAULTS, EnvConfig
+from massprops_env.core.dynamics import propagate
+from massprops_env.core.estimator import EstimatorBatch
+from massprops_env.core.jet_select import command_to_multidiscrete
+from massprops_env.core.safer import COMMAND_NAMES, moment_about_com
+from massprops_env.policies import ELAPSED_INDEX
+from massprops_env.vector_env import SaferVectorEnv
+
+TRAINING_SEED_BASE = 900_000
+"""First seed of the open-loop optimizer's training plants (evaluation uses seeds near
+100_000 and validation near 500_000)."""
+
+
+def resolve_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The full kwargs of env ``env_id`` with ``env_kwargs`` over its registered defaults."""
+    if env_id not in ENV_DEFAULTS:
+        raise ValueError(f"env_id={env_id!r}: must be one of {sorted(ENV_DEFAULTS)}")
+    config = EnvConfig.from_kwargs(ENV_DEFAULTS[env_id].as_kwargs(), **dict(env_kwargs or {}))
+    return config.as_kwargs()
+
+
+# ----------------------------------------------------------------------------------------------
+# Open loop: a jet timeline optimized offline by the cross-entropy method
+# ----------------------------------------------------------------------------------------------
+
+
+def _choice_shape(config: EnvConfig) -> tuple[int, int]:
+    """(dimensions per step, choices per dimension): (1, 13) discrete, (6, 3) multidiscrete."""
+    return (1, len(COMMAND_NAMES)) if config.action_mode == "discrete" else (6, 3)
+
+
+def final_scores(env_config: EnvConfig, eps_i, eps_r, violated) -> np.ndarray:
+    """What the optimizer minimizes per episode: log10 of the final error (percent).
+
+    In the full env the mean of log10 eps_I and log10 eps_R. Errors are clipped to the env's
+    [error_floor_percent, error_cap_percent] and an episode flagged ``violated`` (it hit the
+    rate limit, or the optimizer's margin below it) counts as the cap (100 % by default).
+    """
+    lo, hi = np.log10(env_config.error_floor_percent), np.log10(env_config.error_cap_percent)
+    score = np.clip(np.log10(np.maximum(eps_i, 1e-300)), lo, hi)
+    if eps_r is not None:
+        score = 0.5 * (score + np.clip(np.log10(np.maximum(eps_r, 1e-300)), lo, hi))
+    return np.where(violated, hi, score)
+
+
+def evaluate_sequences(
+    env: SaferVectorEnv, seeds, actions: np.ndarray, rate_margin: float = 1.0
+) -> np.ndarray:
+    """Replay open-loop ``actions`` (N, T) or (N, T, 6) in ``env`` reset with ``seeds`` (N).
+
+    Returns each env's `final_scores` of its first episode (N,), an episode whose peak |w|
+    exceeded ``rate_margin`` x the rate limit counting as violated.
+    """
+    n, steps = env.num_envs, env.config.max_episode_steps
+    if actions.shape[:2] != (n, steps):
+        raise ValueError(f"actions must start with shape {(n, steps)}, got {actions.shape}")
+    env.reset(seed=[int(s) for s in seeds])
+    done = np.zeros(n, dtype=bool)
+    eps_i, eps_r, violated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
+    limit = rate_margin * env.config.rate_limit_deg_s
+    for t in range(steps):
+        _, _, terminated, truncated, info = env.step(actions[:, t])
+        ended = (terminated | truncated) & ~done
+        if ended.any():
+            final = info["final_info"]
+            eps_i[ended] = final["eps_I"][ended]
+            if "eps_R" in final:
+                eps_r[ended] = final["eps_R"][ended]
+            violated[ended] = final["rate_limit_exceeded"][ended] | (
+                final["peak_rate_deg_s"][ended] > limit
+            )
+            done |= ended
+        if done.all():
+            break
+    return final_scores(env.config, eps_i, eps_r if env.config.estimate_com else None, violated)
+
+
+@dataclass(frozen=True, eq=False)
+class OpenLoopPlan:
+    """A jet timeline optimized offline, and what it was optimized for.
+
+    Attributes:
+        env_id: the registered env id the plan was optimized in.
+        env_kwargs: the env's full kwargs (defaults merged in).
+        actions: one action per decision step: (T,) ints for a discrete env, (T, 6) for a
+            multidiscrete one.
+        plant_seeds: seeds of the training plants (the env's reset seeds).
+        objective: median over the training plants of log10 final error, percent (lower is
+            better; see `final_scores`).
+        settings: the optimizer's settings.
+        history: best objective after every generation.
+        wall_time_s: optimization time, s.
+    """
+
+    env_id: str
+    env_kwargs: dict[str, Any]
+    actions: np.ndarray
+    plant_seeds: tuple[int, ...]
+    objective: float
+    settings: dict[str, Any] = field(default_factory=dict)
+    history: tuple[float, ...] = ()
+    wall_time_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        actions = np.array(self.actions, dtype=np.int64)
+        actions.setflags(write=False)
+        object.__setattr__(self, "actions", actions)
+        object.__setattr__(self, "plant_seeds", tuple(int(s) for s in self.plant_seeds))
+        object.__setattr__(self, "history", tuple(float(h) for h in self.history))
+        config = self.config
+        steps = config.max_episode_steps
+        shape = (steps,) if config.action_mode == "discrete" else (steps, 6)
+        if actions.shape != shape:
+            raise ValueError(
+                f"plan actions must have shape {shape} for {self.env_id} with these kwargs, "
+                f"got {actions.shape}"
+            )
+        high = len(COMMAND_NAMES) if config.action_mode == "discrete" else 3
+        if actions.size and (actions.min() < 0 or actions.max() >= high):
+            raise ValueError(f"plan actions must lie in [0, {high}), got {actions.tolist()}")
+
+    @property
+    def config(self) -> EnvConfig:
+        """The env config the plan was optimized for."""
+        return EnvConfig.from_kwargs(ENV_DEFAULTS[self.env_id].as_kwargs(), **self.env_kwargs)
+
+    @property
+    def jet_seconds(self) -> float:
+        """Propellant the timeline asks for (the env refuses what exceeds its budget)."""
+        from massprops_env.core.jet_select import build_action_table
+        from massprops_env.core.safer import SaferModel
+
+        config = self.config
+        table = build_action_table(config.action_mode, SaferModel())
+        rows = table.flat_index(self.actions)
+        return float(table.requested_jets[rows].sum() * config.decision_interval)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "env_id": self.env_id,
+            "env_kwargs": self.env_kwargs,
+            "actions": self.actions.tolist(),
+            "plant_seeds": list(self.plant_seeds),
+            "objective": self.objective,
+            "settings": self.settings,
+            "history": list(self.history),
+            "wall_time_s": self.wall_time_s,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> OpenLoopPlan:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown open-loop plan keys {unknown}; known: {sorted(known)}")
+        return cls(**data)
+
+    def save(self, path: str | Path) -> None:
+        """Write the plan as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> OpenLoopPlan:
+        """Read a plan written by `save`."""
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"open-loop plan {str(path)!r} does not exist")
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as error:
+            raise ValueError(f"open-loop plan {str(path)!r} is not valid JSON: {error}") from None
+        return cls.from_dict(data)
+
+
+def optimize_openloop(
+    env_id: str,
+    env_kwargs: dict[str, Any] | None = None,
+    *,
+    n_plants: int = 16,
+    population: int = 64,
+    generations: int = 40,
+    elite: int = 8,
+    smoothing: float = 0.7,
+    min_prob: float = 0.002,
+    initial_coast_prob: float = 0.7,
+    rate_margin: float = 0.95,
+    seed: int = 0,
+    plant_seed_base: int = TRAINING_SEED_BASE,
+    verbose: bool = False,
+) -> OpenLoopPlan:
+    """Optimize a jet timeline by the cross-entropy method on ``n_plants`` training plants.
+
+    The search distribution is one independent categorical per decision step (per axis in a
+    multidiscrete env), starting with probability ``initial_coast_prob`` on coast ("none")
+    and the rest spread evenly. Each generation samples ``population`` timelines and replays
+    every one on the same training plants with the same gyro noise, all at once in one
+    `SaferVectorEnv` of ``population * n_plants`` envs (env j is reset with seed
+    ``plant_seed_base + j % n_plants``). A timeline's objective is the median over the plants
+    of `final_scores` (log10 final error; an episode whose peak |w| passed ``rate_margin`` x
+    the rate limit counts as the error cap, so that the plan keeps a margin on plants it has
+    not seen). Since the evaluation is deterministic, the ``elite`` best timelines seen so
+    far are kept across generations, and the distribution moves to their action
+    frequencies, ``p <- (1 - smoothing) p + smoothing f_elite``, floored at ``min_prob``.
+    The env enforces the propellant budget (firings it cannot pay are refused), so any
+    timeline is feasible.
+
+    The same arguments give the same plan. Wall time with the defaults on this 2-core
+    machine (with a PPO run on the other core): 76 s for the inertia env, 105 s for the
+    full env. Held-out median eps_I (seeds 100000-100199, inertia env) for seeds 0, 1, 2:
+    0.052, 0.053, 0.050 % (``initial_coast_prob=0.5``: 0.061, 0.048, 0.050 %).
+
+    Args:
+        env_id, env_kwargs: the env (kwargs over the id's registered defaults).
+        n_plants: training plants.
+        population: timelines sampled per generation.
+        generations: CEM iterations.
+        elite: timelines the distribution is fitted to (best so far).
+        smoothing: weight of the elite frequencies in each update, (0, 1].
+        min_prob: floor of every action probability (keeps exploring).
+        initial_coast_prob: initial probability of coasting at every step.
+        rate_margin: share of the rate limit a training episode's peak |w| may reach.
+        seed: seed of the sampling.
+        plant_seed_base: first training-plant seed (keep it away from evaluation seeds).
+        verbose: print the progress of every generation.
+
+    Returns:
+        the best timeline found, as an `OpenLoopPlan`.
+    """
+    for name, value in (
+        ("n_plants", n_plants), ("population", population), ("generations", generations),
+        ("elite", elite),
+    ):  # fmt: skip
+        if not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name}={value!r}: must be a positive integer")
+    if elite > population:
+        raise ValueError(f"elite={elite} must not exceed population={population}")
+    if not 0.0 < smoothing <= 1.0:
+        raise ValueError(f"smoothing={smoothing!r}: must lie in (0, 1]")
+    if not 0.0 < rate_margin <= 1.0:
+        raise ValueError(f"rate_margin={rate_margin!r}: must lie in (0, 1]")
+    if not 0.0 < initial_coast_prob < 1.0:
+        raise ValueError(f"initial_coast_prob={initial_coast_prob!r}: must lie in (0, 1)")
+    started = time.perf_counter()
+    kwargs = resolve_env_kwargs(env_id, env_kwargs)
+    env = SaferVectorEnv(num_envs=population * n_plants, **kwargs)
+    config = env.config
+    steps = config.max_episode_steps
+    dims, choices = _choice_shape(config)
+    if not 0.0 <= min_prob < 1.0 / choices:
+        raise ValueError(f"min_prob={min_prob!r}: must lie in [0, {1.0 / choices:g})")
+    plant_seeds = tuple(plant_seed_base + i for i in range(n_plants))
+    env_seeds = [plant_seeds[j % n_plants] for j in range(population * n_plants)]
+    rng = np.random.default_rng(seed)
+    probs = np.full((steps, dims, choices), (1.0 - initial_coast_prob) / (choices - 1))
+    probs[..., 0] = initial_coast_prob
+    best_actions = np.zeros((0, steps, dims), dtype=np.int64)
+    best_scores = np.zeros(0)
+    history = []
+    for generation in range(generations):
+        # Inverse-CDF sampling of every (candidate, step, dimension) at once.
+        u = rng.random((population, steps, dims, 1))
+        cdf = np.cumsum(probs, axis=-1)
+        candidates = np.minimum((u > cdf[None]).sum(axis=-1), choices - 1)
+        replay = np.repeat(candidates, n_plants, axis=0)
+        replay = replay[:, :, 0] if config.action_mode == "discrete" else replay
+        per_env = evaluate_sequences(env, env_seeds, replay, rate_margin).reshape(
+            population, n_plants
+        )
+        scores = np.median(per_env, axis=1)
+        pool_actions = np.concatenate([best_actions, candidates])
+        pool_scores = np.concatenate([best_scores, scores])
+        order = np.argsort(pool_scores, kind="stable")[:elite]
+        best_actions, best_scores = pool_actions[order], pool_scores[order]
+        frequencies = np.stack([(best_actions == c).mean(axis=0) for c in range(choices)], axis=-1)
+        probs = (1.0 - smoothing) * probs + smoothing * frequencies
+        probs = np.maximum(probs, min_prob)
+        probs /= probs.sum(axis=-1, keepdims=True)
+        history.append(float(best_scores[0]))
+        if verbose:
+            print(
+                f"generation {generation + 1}/{generations}: best {best_scores[0]:.3f} "
+                f"(eps {10 ** best_scores[0]:.4f} %), elite mean {best_scores.mean():.3f}"
+            )
+    actions = best_actions[0][:, 0] if config.action_mode == "discrete" else best_actions[0]
+    settings = {
+        "n_plants": n_plants, "population": population, "generations": generations,
+        "elite": elite, "smoothing": smoothing, "min_prob": min_prob,
+        "initial_coast_prob": initial_coast_prob, "rate_margin": rate_margin, "seed": seed,
+        "plant_seed_base": plant_seed_base,
+    }  # fmt: skip
+    return OpenLoopPlan(
+        env_id=env_id,
+        env_kwargs=kwargs,
+        actions=actions,
+        plant_seeds=plant_seeds,
+        objective=float(best_scores[0]),
+        settings=settings,
+        history=tuple(history),
+        wall_time_s=time.perf_counter() - started,
+    )
+
+
+_STRUCTURE = ("action_mode", "decision_interval", "episode_duration")
+
+
+class OpenLoopPolicy:
+    """Replay an `OpenLoopPlan`: the plan's action for the current decision step.
+
+    The step is read from the observation's elapsed fraction (as the scripted maneuvers do),
+    so the policy keeps no state; past the plan's end it coasts.
+    """
+
+    name = "openloop"
+
+    def __init__(self, plan: OpenLoopPlan, name: str = "openloop"):
+        self.plan = plan
+        self.name = name
+        padding = np.zeros((1, *plan.actions.shape[1:]), dtype=np.int64)
+        self._actions = np.concatenate([plan.actions, padding])
+
+    def reset(self, env: SaferVectorEnv) -> None:
+        plan_config = self.plan.config
+        for key in _STRUCTURE:
+            if getattr(env.config, key) != getattr(plan_config, key):
+                raise ValueError(
+                    f"the open-loop plan was optimized for {key}={getattr(plan_config, key)!r}, "
+                    f"the env has {getattr(env.config, key)!r}"
+                )
+
+    def act(self, obs: np.ndarray, env: SaferVectorEnv) -> np.ndarray:
+        elapsed = np.asarray(obs)[:, ELAPSED_INDEX].astype(np.float64)
+        step = np.rint(elapsed * env.config.max_episode_steps).astype(np.int64)
+        return self._actions[np.clip(step, 0, self._actions.shape[0] - 1)]
+
+
+# ----------------------------------------------------------------------------------------------
+# Greedy: model-based information planner
+# ----------------------------------------------------------------------------------------------
+
+CRITERIA = ("logdet", "min_eig", "trace")
+LOOKAHEADS = ("interval", "coast")
+COAST_RK4_STEP = 0.05
+"""Largest RK4 step of the predicted coast, s (|w| <= ~1 rad/s: h |w| <= 0.05)."""
+
+
+class GreedyPolicy:
+    """Each interval, fire the elementary command after whose predicted data the onboard
+    estimator expects the smallest relative error (model-based one-step planning).
+
+    For every env and each of the 13 elementary commands the budget can pay for (the
+    others, as `EpisodeBatch.action_masks` says, are never chosen):
+
+    1. predict the interval's gyro samples, noise-free, from the last measured rate with
+       the nominal (Table 2) inertia and the moment about the nominal c.m.
+       (`dynamics.propagate`); with ``lookahead="coast"`` also the torque-free coast from
+       the interval's end to the end of the episode, sampled every ``coast_dt`` s;
+    2. fold them into a copy of the onboard estimator's state (`EstimatorBatch.update`, with
+       the moment the estimator uses: about the env's known c.m. in the inertia env, about
+       the origin plus the net force in the full env); the coast rows, sampled sparsely,
+       count ``coast_dt / gyro dt`` times each (coast moments and forces are zero, so the
+       running sums are exact at any sampling);
+    3. score the information matrix A = D R^T R D + prior I of the parameters normalized by
+       their nominal norms (D, as in the observation), R the regressor's square-root
+       information factor: ``criterion="trace"``: -log trace(A^-1) (A-optimal; in the full
+       env the mean over the inertia and c.m. blocks of A^-1), ``"logdet"``: log det A
+       (D-optimal), ``"min_eig"``: log lambda_min(A) (E-optimal);
+    4. drop the commands whose predicted |w| (over the interval, and the coast with the
+       lookahead) exceeds ``rate_margin`` x the rate limit and fire the best of the rest
+       (ties go to the lower action index, coast first);
+    5. with ``wait_steps`` = W > 0, coast instead if coasting w = 1..W intervals (predicted
+       the same way) and then firing the best command scores higher than firing now.
+
+    Why these defaults (median eps over validation plants 500000-500039; the triple spin-up
+    gets 0.130 % there in the inertia env, thrusting 3.27 % / 3.77 % in the full env):
+
+    - The coast lookahead is what makes a one-step planner work: scoring only the interval
+      (0.55 % min_eig, 1.21 % logdet) prefers small immediate gains to the rows a faster
+      spin yields for the rest of the episode (0.106 % / 0.181 % with the lookahead).
+    - Plain greedy spends the budget in the first 15 s. Waiting one interval when that
+      looks better (W = 1) spreads the firings over the episode, as the triple spin-up does:
+      inertia env 0.0625 % (trace), 0.0643 % (logdet), 0.0809 % (min_eig); W = 2 waits too
+      long (0.100 %). In the full env it under-spends the 68 jet-s (24 used; eps_I / eps_R
+      0.226 / 0.748 %) while firing at once is much better (0.070 / 0.264 %), hence the
+      default W per env (1 without, 0 with the c.m. estimated).
+    - trace beats logdet and min_eig because eps is the norm of the relative error vector,
+      whose expected square is trace(A^-1) up to the noise scale: A-optimality scores what
+      the env scores; log det also rewards shrinking directions that are already small,
+      lambda_min only the weakest one. Full env, W = 0: trace 0.070 / 0.264 %, logdet
+      0.123 / 0.222 %.
+    - Information per jet-second (``per_jet_second=True``) was worse (0.122 % trace,
+      0.116 % min_eig, W = 0): it favours the weak single jets.
+    - prior_sd 0.1 / 1 / 10 gave 0.0659 / 0.0625 / 0.0745 %, rate_margin 0.8 0.0726 %
+      (0.9: no violation seen), coast_dt 1 s 0.0686 %.
+
+    All N envs x 13 commands go through one `propagate` and one `EstimatorBatch.update` call
+    per phase. The true plant and the true rates are never read. ``planning_time_s``
+    accumulates the time spent in `act`.
+
+    Args:
+        criterion: "trace", "logdet" or "min_eig".
+        lookahead: "interval" (score the interval's data only) or "coast" (the interval and
+            the coast to the end of the episode after it).
+        coast_dt: sampling of the predicted coast, s (a multiple of the gyro interval).
+        rate_margin: share of the rate limit the predicted |w| may reach (0-1].
+        prior_sd: a priori relative SD of the normalized parameters; the prior information
+            is (noise SD x rate limit x |I_nominal|)^2 / prior_sd^2, the energy residual of
+            one sample at the rate limit (keeps A invertible while Phi is rank-deficient).
+        per_jet_second: score firings by their gain over coasting per jet-second (no
+            waiting then).
+        wait_steps: W above; None: 1 in the inertia env, 0 in the full env.
+        name: the policy's name in evaluations.
+    """
+
+    name = "greedy"
+
+    def __init__(
+        self,
+        criterion: str = "trace",
+        lookahead: str = "coast",
+        coast_dt: float = 0.5,
+        rate_margin: float = 0.9,
+        prior_sd: float = 1.0,
+        per_jet_second: bool = False,
+        wait_steps: int | None = None,
+        name: str = "greedy",
+    ):
+        if criterion not in CRITERIA:
+            raise ValueError(f"criterion={criterion!r}: must be one of {CRITERIA}")
+        if lookahead not in LOOKAHEADS:
+            raise ValueError(f"lookahead={lookahead!r}: must be one of {LOOKAHEADS}")
+        if not (np.isfinite(coast_dt) and coast_dt > 0):
+            raise ValueError(f"coast_dt={coast_dt!r}: must be positive")
+        if not 0.0 < rate_margin <= 1.0:
+            raise ValueError(f"rate_margin={rate_margin!r}: must lie in (0, 1]")
+        if not (np.isfinite(prior_sd) and prior_sd > 0):
+            raise ValueError(f"prior_sd={prior_sd!r}: must be positive")
+        self.criterion = criterion
+        self.lookahead = lookahead
+        self.coast_dt = float(coast_dt)
+        self.rate_margin = float(rate_margin)
+        self.prior_sd = float(prior_sd)
+        self.per_jet_second = bool(per_jet_second)
+        if wait_steps is not None and (
+            not isinstance(wait_steps, (int, np.integer)) or wait_steps < 0
+        ):
+            raise ValueError(f"wait_steps={wait_steps!r}: must be None or a non-negative integer")
+        self.wait_steps = wait_steps
+        self.name = name
+        self.planning_time_s = 0.0
+
+    def reset(self, env: SaferVectorEnv) -> None:
+        engine = env.engine
+        config = env.config
+        commands = np.arange(len(COMMAND_NAMES))
+        if config.action_mode == "discrete":
+            self._candidates = commands
+        else:
+            self._candidates = np.stack([command_to_multidiscrete(c) for c in COMMAND_NAMES])
+        self._rows = engine.table.flat_index(self._candidates)
+        if self.wait_steps is None:
+            self._wait = 0 if config.estimate_com else 1
+        else:
+            self._wait = int(self.wait_steps)
+        nominal = engine.model.nominal
+        self._inertia = np.asarray(nominal.inertia, dtype=float)
+        self._inertia_inv = np.linalg.inv(self._inertia)
+        self._com = np.asarray(nominal.com, dtype=float)
+        # The planning copy of the estimator: plain LSE (only R matters here), no known values
+        # beyond the env's.
+        self._spec = dataclasses.replace(engine.spec, compensate_bias=False)
+        self._dt = engine.gyro.dt
+        stride = self.coast_dt / self._dt
+        if abs(stride - round(stride)) > 1e-9 or round(stride) < 1:
+            raise ValueError(
+                f"coast_dt={self.coast_dt!r}: must be a whole number of gyro intervals "
+                f"({self._dt} s)"
+            )
+        self._stride = round(stride)
+        scale = engine.theta_scale[self._spec.free_idx]
+        self._scale = scale
+        sigma = self._spec.noise_sd * engine.rate_limit * np.linalg.norm(nominal.theta[:6])
+        self._prior = (sigma / self.prior_sd) ** 2
+        self.planning_time_s = 0.0
+
+    def _score(self, r_aug, extra=None, weight=1.0) -> np.ndarray:
+        p = r_aug.shape[-1] - 1
+        r = r_aug[:, :p, :p] * self._scale[None, None, :]
+        info = np.einsum("bki,bkj->bij", r, r)
+        if extra is not None:
+            rc = extra[:, :p, :p] * self._scale[None, None, :]
+            info += weight * np.einsum("bki,bkj->bij", rc, rc)
+        info += self._prior * np.eye(p)[None]
+        if self.criterion == "logdet":
+            return np.linalg.slogdet(info)[1]
+        if self.criterion == "min_eig":
+            return np.log(np.maximum(np.linalg.eigvalsh(info)[:, 0], 1e-300))
+        cov = np.linalg.inv(info)
+        diag = np.einsum("bii->bi", cov)
+        groups = [slice(0, 6), slice(6, None)] if p > 6 else [slice(0, p)]
+        return -np.mean([np.log(diag[:, g].sum(axis=1)) for g in groups], axis=0)
+
+    def _planning_estimator(self, batch, dt, source: EstimatorBatch, repeat: int, r_aug=True):
+        est = EstimatorBatch(self._spec, batch, dt, np.zeros((batch, 3)))
+        est.w_prev[:] = np.repeat(source.w_prev, repeat, axis=0)
+        est.lin[:] = np.repeat(source.lin, repeat, axis=0)
+        est.known_values[:] = np.repeat(source.known_values, repeat, axis=0)
+        if r_aug:
+            est.r_aug[:] = np.repeat(source.r_aug, repeat, axis=0)
+            est.n_rows[:] = np.repeat(source.n_rows, repeat, axis=0)
+        return est
+
+    def _candidate_scores(self, env, source, w_start, after) -> tuple[np.ndarray, np.ndarray]:
+        """Scores and predicted peak |w| (N, C) of firing each command for one interval from
+        the estimator state ``source`` and rate ``w_start`` (N, 3), then (with the coast
+        lookahead) coasting for ``after`` (N,) more intervals."""
+        engine = env.engine
+        config = env.config
+        n, c = env.num_envs, self._rows.size
+        b = n * c
+        table = engine.table
+        allowed = engine.jets_allowed()
+        m_origin = table.moment_origin[self._rows[None, :], allowed[:, None]]  # (N, C, 3)
+        force = table.force[self._rows[None, :], allowed[:, None]]
+        m_dynamics = moment_about_com(m_origin, force, self._com)
+        if self._spec.estimate_com:
+            m_estimator = m_origin
+        else:
+            m_estimator = moment_about_com(m_origin, force, engine.com[:, None, :])
+        k = engine.samples_per_step
+        inertia = np.broadcast_to(self._inertia, (b, 3, 3))
+        inertia_inv = np.broadcast_to(self._inertia_inv, (b, 3, 3))
+        moments = np.repeat(m_dynamics.reshape(b, 1, 3), k, axis=1)
+        rates = propagate(
+            np.repeat(w_start, c, axis=0), inertia, moments, self._dt, config.n_substeps,
+            inertia_inv,
+        )  # fmt: skip
+        est = self._planning_estimator(b, self._dt, source, c)
+        est.update(
+            rates,
+            np.repeat(m_estimator.reshape(b, 1, 3), k, axis=1),
+            np.repeat(force.reshape(b, 1, 3), k, axis=1),
+        )
+        peak = np.linalg.norm(rates, axis=-1).max(axis=1)
+        extra = None
+        if self.lookahead == "coast":
+            left_s = np.maximum(after, 0) * config.decision_interval
+            n_coast = np.floor(left_s / self.coast_dt + 1e-9).astype(np.int64)
+            horizon = int(n_coast.max())
+            if horizon > 0:
+                coast_dt = self._stride * self._dt
+                substeps = max(1, int(np.ceil(coast_dt / COAST_RK4_STEP - 1e-9)))
+                coast = propagate(
+                    rates[:, -1], inertia, np.zeros((b, horizon, 3)), coast_dt, substeps,
+                    inertia_inv,
+                )  # fmt: skip
+                window = np.arange(horizon)[None, :] < np.repeat(n_coast, c)[:, None]
+                tail = self._planning_estimator(b, coast_dt, est, 1, r_aug=False)
+                zeros = np.zeros((b, horizon, 3))
+                tail.update(coast, zeros, zeros, in_window=window)
+                extra = tail.r_aug
+                speed = np.where(window, np.linalg.norm(coast, axis=-1), 0.0)
+                peak = np.maximum(peak, speed.max(axis=1))
+        score = self._score(est.r_aug, extra, float(self._stride)).reshape(n, c)
+        return score, peak.reshape(n, c)
+
+    def act(self, obs: np.ndarray, env: SaferVectorEnv) -> np.ndarray:
+        started = time.perf_counter()
+        engine = env.engine
+        config = env.config
+        n, c = env.num_envs, self._rows.size
+        limit = self.rate_margin * engine.rate_limit
+        valid = engine.table.requested_jets[self._rows][None, :] <= engine.jets_allowed()[:, None]
+        after = config.max_episode_steps - engine.steps - 1  # intervals after this one
+        w_measured = engine.rates_obs[:, 0].copy()  # the last gyro sample
+        score, peak = self._candidate_scores(env, engine.estimator, w_measured, after)
+        if self.per_jet_second:
+            jets = np.maximum(engine.table.requested_jets[self._rows], 1)[None, :]
+            score = np.where(np.arange(c)[None, :] == 0, 0.0, (score - score[:, :1]) / jets)
+        feasible = valid & (peak <= limit)
+        feasible[:, 0] = True  # coasting is always possible
+        best = np.argmax(np.where(feasible, score, -np.inf), axis=1)
+        if self._wait and not self.per_jet_second:
+            # Would coasting first, then firing, beat firing now? Coast w intervals (the
+            # nominal prediction's rows at the gyro rate), then score every firing again.
+            waited = self._planning_estimator(n, self._dt, engine.estimator, 1)
+            w, pre_peak = w_measured, np.zeros(n)
+            best_wait = np.full(n, -np.inf)
+            k = engine.samples_per_step
+            for wait in range(1, self._wait + 1):
+                possible = after - wait >= 0
+                if not possible.any():
+                    break
+                rates = propagate(
+                    w, np.broadcast_to(self._inertia, (n, 3, 3)), np.zeros((n, k, 3)),
+                    self._dt, config.n_substeps, np.broadcast_to(self._inertia_inv, (n, 3, 3)),
+                )  # fmt: skip
+                waited.update(rates, np.zeros((n, k, 3)), np.zeros((n, k, 3)))
+                w = rates[:, -1].copy()
+                pre_peak = np.maximum(pre_peak, np.linalg.norm(rates, axis=-1).max(axis=1))
+                later, later_peak = self._candidate_scores(env, waited, w, after - wait)
+                ok = valid & (np.maximum(later_peak, pre_peak[:, None]) <= limit)
+                ok[:, 0] = True
+                value = np.where(ok, later, -np.inf).max(axis=1)
+                best_wait = np.maximum(best_wait, np.where(possible, value, -np.inf))
+            chosen = score[np.arange(n), best]
+            best = np.where(best_wait > chosen, 0, best)
+        self.planning_time_s += time.perf_counter() - started
+        return self._candidates[best]
+
+
+# ----------------------------------------------------------------------------------------------
+# Registry
+# ----------------------------------------------------------------------------------------------
+
+BASELINES = ("greedy", "openloop")
+
+
+def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = None, **options):
+    """A baseline policy by name, for env ``env_id`` with ``env_kwargs`` over its defaults.
+
+    - ``"openloop"``: with ``plan_path=...`` the plan saved there (ValueError if it was
+      optimized for another env id or a different action mode, decision interval or episode
+      length); otherwise `optimize_openloop` runs with the other ``options``, and with
+      ``save_path=...`` the plan is saved there.
+    - ``"greedy"``: `GreedyPolicy` (``options`` are its arguments).
+
+    Raises ValueError for an unknown name (listing the known ones), an unknown env id or
+    invalid options.
+    """
+    if name not in BASELINES:
+        raise ValueError(f"unknown baseline {name!r}; known: {', '.join(BASELINES)}")
+    kwargs = resolve_env_kwargs(env_id, env_kwargs)
+    if name == "greedy":
+        return GreedyPolicy(**options)
+    options = dict(options)
+    plan_path, save_path = options.pop("plan_path", None), options.pop("save_path", None)
+    if plan_path is not None:
+        if options:
+            raise ValueError(
+                f"options {sorted(options)} are for optimizing; a plan loaded from "
+                f"{str(plan_path)!r} takes none"
+            )
+        plan = OpenLoopPlan.load(plan_path)
+        if plan.env_id != env_id:
+            raise ValueError(
+                f"the plan in {str(plan_path)!r} was optimized for {plan.env_id}, not {env_id}"
+            )
+        wanted = EnvConfig.from_kwargs(**kwargs)
+        for key in _STRUCTURE:
+            if getattr(plan.config, key) != getattr(wanted, key):
+                raise ValueError(
+                    f"the plan in {str(plan_path)!r} was optimized for "
+                    f"{key}={getattr(plan.config, key)!r}, not {getattr(wanted, key)!r}"
+                )
+    else:
+        plan = optimize_openloop(env_id, env_kwargs, **options)
+        if save_path is not None:
+            plan.save(save_path)
+    return OpenLoopPolicy(plan)
