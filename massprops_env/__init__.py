@@ -5,6 +5,13 @@ Importing the package registers ``MassProps/SaferInertia-v0`` (inertia, c.m. kno
 it on its own. Registration is cheap: the numerical core loads when an env is made.
 """
 
+import os
+
+# numba's OpenMP workers spin after every parallel step by default, which starves whatever runs
+# next on this 2-core machine (PPO's update, a second process): let them sleep instead. Set
+# before numba starts its threads; an explicit OMP_WAIT_POLICY in the environment wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 from gymnasium.envs.registration import register, registry
 
 from massprops_env.config import ENV_DEFAULTS, FULL_ENV_ID, INERTIA_ENV_ID

@@ -14,8 +14,9 @@ def test_committed_zoo_file_is_the_one_the_training_configs_generate():
 def test_rl_zoo3_trains_with_the_documented_command(tmp_path):
     pytest.importorskip("rl_zoo3")
     command = [
-        sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "MassProps/SaferInertia-v0",
-        "--gym-packages", "massprops_env", "-conf", str(ZOO_FILE),
+        sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo",
+        "--env", "MassProps/SaferInertia-v0", "--gym-packages", "massprops_env",
+        "-conf", str(ZOO_FILE),
         "-n", "4096", "--eval-freq", "-1", "-f", str(tmp_path), "--seed", "0", "--n-eval-envs", "1",
     ]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)

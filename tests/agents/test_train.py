@@ -123,7 +123,7 @@ def test_unknown_config_keys_and_values_are_named(tmp_path):
     with pytest.raises(ValueError, match="unknown key in ppo 'learning_rat'"):
         load_train_config(path)
     path.write_text("ppo:\n  gamma: 1.5\n")
-    with pytest.raises(ValueError, match="gamma=1.5"):
+    with pytest.raises(ValueError, match=r"gamma=1\.5"):
         load_train_config(path)
     path.write_text("n_envs: two\n")
     with pytest.raises(ValueError, match="n_envs='two'"):
