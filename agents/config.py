@@ -17,13 +17,19 @@ from massprops_env.config import CONFIG_DIR, check_keys, env_section, read_yaml
 
 DEFAULT_TRAIN_CONFIG = CONFIG_DIR / "train" / "default.yaml"
 ACTIVATIONS = ("tanh", "relu")
+SCHEDULES = ("constant", "linear")
 
 
 @dataclass(frozen=True)
 class PPOParams:
-    """stable-baselines3 PPO hyperparameters (its argument names and meanings)."""
+    """stable-baselines3 PPO hyperparameters (its argument names and meanings).
+
+    ``learning_rate_schedule``: "constant", or "linear" (from ``learning_rate`` down to 0 at
+    the end of training).
+    """
 
     learning_rate: float = 3e-4
+    learning_rate_schedule: str = "constant"
     n_steps: int = 256
     batch_size: int = 1024
     n_epochs: int = 10
@@ -41,6 +47,10 @@ class PPOParams:
         for name in ("gamma", "gae_lambda"):
             _require(0 < getattr(self, name) <= 1, name, getattr(self, name), "must lie in (0, 1]")
         _require(self.learning_rate > 0, "learning_rate", self.learning_rate, "must be positive")
+        _require(
+            self.learning_rate_schedule in SCHEDULES,
+            "learning_rate_schedule", self.learning_rate_schedule, f"must be one of {SCHEDULES}",
+        )  # fmt: skip
         _require(self.clip_range > 0, "clip_range", self.clip_range, "must be positive")
         arch = self.net_arch
         ok = isinstance(arch, (list, tuple)) and len(arch) > 0
@@ -58,14 +68,23 @@ class PPOParams:
         """PPO(...) keyword arguments (policy_kwargs included)."""
         import torch
 
-        kwargs = {
-            f.name: getattr(self, f.name)
-            for f in fields(self)
-            if f.name not in ("net_arch", "activation_fn")
-        }
+        skip = ("net_arch", "activation_fn", "learning_rate_schedule")
+        kwargs = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
+        if self.learning_rate_schedule == "linear":
+            kwargs["learning_rate"] = LinearSchedule(self.learning_rate)
         activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[self.activation_fn]
         kwargs["policy_kwargs"] = {"net_arch": list(self.net_arch), "activation_fn": activation}
         return kwargs
+
+
+@dataclass(frozen=True)
+class LinearSchedule:
+    """SB3 learning-rate schedule: ``initial`` x the fraction of training left (picklable)."""
+
+    initial: float
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.initial * progress_remaining
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,8 @@ def zoo_hyperparams(config: TrainConfig) -> dict[str, Any]:
     for name in ("learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
                  "clip_range", "ent_coef", "vf_coef", "max_grad_norm"):  # fmt: skip
         entry[name] = getattr(ppo, name)
+    if ppo.learning_rate_schedule == "linear":
+        entry["learning_rate"] = f"lin_{ppo.learning_rate}"  # rl-zoo3's linear schedule
     activation = {"tanh": "nn.Tanh", "relu": "nn.ReLU"}[ppo.activation_fn]
     entry["policy_kwargs"] = f"dict(net_arch={list(ppo.net_arch)}, activation_fn={activation})"
     entry["env_kwargs"] = dict(config.env_kwargs)

@@ -130,3 +130,12 @@ def test_unknown_config_keys_and_values_are_named(tmp_path):
         load_train_config(path)
     with pytest.raises(ValueError, match="net_arch"):
         PPOParams(net_arch=[64, 0])
+
+
+def test_linear_learning_rate_schedule():
+    kwargs = PPOParams(learning_rate=1e-3, learning_rate_schedule="linear").sb3_kwargs()
+    schedule = kwargs["learning_rate"]
+    assert schedule(1.0) == 1e-3 and schedule(0.25) == pytest.approx(2.5e-4)
+    assert PPOParams().sb3_kwargs()["learning_rate"] == 3e-4
+    with pytest.raises(ValueError, match="learning_rate_schedule='cosine'"):
+        PPOParams(learning_rate_schedule="cosine")
