@@ -60,7 +60,7 @@ from massprops_env.core.estimator import (
     RANK_TOL,
     EstimatorBatch,
     EstimatorSpec,
-    fold_sample,
+    _update_body,
     solve_body,
 )
 from massprops_env.core.maneuvers import MANEUVERS
@@ -422,8 +422,10 @@ def _estimator_loop(
     ``start``, ``moment``/``force`` (I, 3) held over each interval; the state restarts with
     every episode. Returns the sum of cond(Phi) (or of R[0, 0]), so no work is optimized away.
     """
-    n_lin = lin.shape[0]
-    z, zr, g = np.empty(6 + n_lin), np.empty(r_aug.shape[0]), np.empty((n_lin, 3))
+    k_samples = measured.shape[1]
+    moments, forces = np.empty((k_samples, 3)), np.empty((k_samples, 3))
+    window = np.ones(k_samples, dtype=np.bool_)
+    history = np.empty((0, r_aug.shape[0], r_aug.shape[1]))
     total = 0.0
     for r in range(intervals):
         i = r % measured.shape[0]
@@ -435,11 +437,12 @@ def _estimator_loop(
             r_aug[:, :] = 0.0
             n_rows[0] = 0
         for k in range(measured.shape[1]):
-            fold_sample(
-                measured[i, k], moment[i], force[i], True, dt, False, free_idx, known_idx,
-                known_val, 0.0, False, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug,
-                corr, n_rows, z, zr, g,
-            )  # fmt: skip
+            moments[k] = moment[i]
+            forces[k] = force[i]
+        _update_body(
+            measured[i], moments, forces, window, dt, False, free_idx, known_idx, known_val,
+            0.0, False, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, history,
+        )  # fmt: skip
         if solve:
             total += solve_body(
                 r_aug, n_rows[0], corr, t_red, False, rank_tol, trust, COND_CAP, theta, sd, sv,

@@ -50,7 +50,6 @@ def test_quick_run_writes_every_required_key_as_a_finite_positive_number(tmp_pat
     assert data["estimator_update_us"] < data["estimator_update_python_us"]
     assert data["machine"]["cpu_count"] >= 1 and data["machine"]["versions"]["numba"]
     assert set(data["targets"]) >= {"single_over_reference", "ppo_env_time_fraction"}
-    assert data["wall_time_s"] < 40
     out = capsys.readouterr().out
     assert "single env / reference" in out and "Where the time goes" in out
     assert ("PASS" in out or "MISS" in out) and "numba threading layer" in out

@@ -2,9 +2,10 @@
 
 A decision interval of one body is one call of the compiled `_step_body`: the jet-select and
 budget lookup, RK4 over each gyro sample with the jets held (`dynamics.rk4_sample`), the
-gyro, the estimator's rows folded in and the estimate solved (`estimator.fold_sample`,
-`estimator.solve_body`), the reward and the observation. The single env is this engine with
-B = 1 and the vector env the same engine with B = N, so their numbers cannot drift apart.
+gyro, the estimator's rows built (`estimator.sample_row`), folded in one block
+(`estimator.householder_fold`) and solved (`estimator.solve_body`), the reward and the
+observation. The single env is this engine with B = 1 and the vector env the same engine
+with B = N, so their numbers cannot drift apart.
 
 Reward (see the env's docstring): with c = log10 cond(Phi) capped at ``log10_cond_cap`` and
 e = log10 eps clipped to [floor, cap] (both at their caps while Phi is rank-deficient),
@@ -33,7 +34,8 @@ from massprops_env.core.estimator import (
     EstimatorBatch,
     EstimatorSpec,
     _reduction_matrix,
-    fold_sample,
+    householder_fold,
+    sample_row,
     solve_body,
 )
 from massprops_env.core.gyro import gyro_noise
@@ -131,6 +133,7 @@ def _step_body(
     z, zr, g = np.empty(6 + n_lin), np.empty(r_aug.shape[0]), np.empty((n_lin, 3))
     w_next, measured, mean = np.empty(3), np.empty(3), np.zeros(3)
     samples = noise.shape[1]
+    block = np.empty((r_aug.shape[0], samples))
     step_noise = noise[min(steps[0], noise.shape[0] - 1)]
     dt, n_substeps, noise_var = consts[K_DT], int(consts[K_SUBSTEPS]), consts[K_NOISE_VAR]
     peak = 0.0
@@ -142,11 +145,13 @@ def _step_body(
             measured[c] = w_next[c] + step_noise[k, c]
             mean[c] += measured[c] / samples
             samples_out[k, c] = measured[c]
-        fold_sample(
+        sample_row(
             measured, moment_est, force, True, dt, estimate_com, free_idx, known_idx, known_val,
-            noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr,
-            n_rows, z, zr, g,
+            noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, corr, z, zr, g,
         )  # fmt: skip
+        block[:, k] = zr
+    householder_fold(r_aug, block, samples)  # the interval's rows in one block update
+    n_rows[0] += samples
     cond[0] = solve_body(
         r_aug, n_rows[0], corr, t_red, compensate, consts[K_RANK_TOL], consts[K_TRUST],
         COND_CAP, theta, sd, sv, status,

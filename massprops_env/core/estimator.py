@@ -215,24 +215,75 @@ def givens_fold(r, row):
 
 
 @njit(cache=True)
-def fold_sample(
-    w, moment, force, use_row, dt, estimate_com, free_idx, known_idx, known_val, noise_var,
-    compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, z, zr, g,
-):  # fmt: skip
-    """Fold one gyro sample ``w`` (3,) into a body's estimator state.
+def householder_fold(r, block, m):
+    """Fold m rows at once into the upper-triangular r (n, n) by Householder reflections.
 
-    ``moment``, ``force`` (3,) were held over the interval that ends at this sample;
-    ``use_row`` says whether its row enters Phi (the sums run either way). ``z``, ``zr``,
-    ``g`` are scratch arrays of sizes P+1, p+1 and (nL, 3).
+    ``block`` (n, M) holds the rows as columns (so each reflection works on contiguous
+    memory); its first m columns are consumed. The same factor as m Givens folds up to the
+    rows' signs (the diagonal is kept non-negative), at a fraction of their serial latency.
+    """
+    n = r.shape[0]
+    for j in range(n):
+        sigma = 0.0
+        for k in range(m):
+            sigma += block[j, k] * block[j, k]
+        if sigma == 0.0:
+            continue
+        a = r[j, j]
+        norm = np.sqrt(a * a + sigma)
+        alpha = -norm if a > 0.0 else norm  # the sign that avoids cancellation in v0
+        v0 = a - alpha
+        beta = 2.0 / (v0 * v0 + sigma)
+        for c in range(j + 1, n):
+            w = v0 * r[j, c]
+            for k in range(m):
+                w += block[j, k] * block[c, k]
+            f = beta * w
+            r[j, c] -= f * v0
+            for k in range(m):
+                block[c, k] -= f * block[j, k]
+        r[j, j] = alpha
+        for k in range(m):
+            block[j, k] = 0.0
+        if alpha < 0.0:  # flip the row: R^T R is unchanged, the diagonal stays >= 0
+            for c in range(j, n):
+                r[j, c] = -r[j, c]
+
+
+@njit(cache=True)
+def sample_row(
+    w, moment, force, use_row, dt, estimate_com, free_idx, known_idx, known_val, noise_var,
+    compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, corr, z, zr, g,
+):  # fmt: skip
+    """Advance a body's running sums over the interval that ends at gyro sample ``w`` (3,).
+
+    ``moment``, ``force`` (3,) were held over that interval. If ``use_row`` (the row enters
+    Phi), writes the reduced row into ``zr`` (p+1,), adds its noise bias to ``corr`` when
+    compensating, and returns True; the row is then folded by the caller. ``z``, ``g`` are
+    scratch arrays of sizes P+1 and (nL, 3).
     """
     _advance_row(w_prev, w, moment, force, dt, estimate_com, compensate, lin, g, g_prev, q, z)
     if use_row:
         _reduce_row(z, free_idx, known_idx, known_val, zr)
-        givens_fold(r_aug, zr)
-        n_rows[0] += 1
         if compensate:
             _add_correction(w, z, g, q, dt, noise_var, chi_exp, chi_coef, corr)
     w_prev[0], w_prev[1], w_prev[2] = w[0], w[1], w[2]
+    return use_row
+
+
+@njit(cache=True)
+def fold_sample(
+    w, moment, force, use_row, dt, estimate_com, free_idx, known_idx, known_val, noise_var,
+    compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, z, zr, g,
+):  # fmt: skip
+    """Fold one gyro sample into a body's estimator state (`sample_row`, then a Givens fold
+    of its row): the per-sample form, after which the estimate can be solved at any sample."""
+    if sample_row(
+        w, moment, force, use_row, dt, estimate_com, free_idx, known_idx, known_val, noise_var,
+        compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, corr, z, zr, g,
+    ):  # fmt: skip
+        givens_fold(r_aug, zr)
+        n_rows[0] += 1
 
 
 @njit(cache=True)
@@ -240,20 +291,35 @@ def _update_body(
     measured, moment, force, in_window, dt, estimate_com, free_idx, known_idx, known_val,
     noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, history,
 ):  # fmt: skip
-    """Fold K samples of one body into its estimator state (see `EstimatorBatch.update`)."""
+    """Fold K samples of one body into its estimator state (see `EstimatorBatch.update`).
+
+    Recording the state after every sample folds each row by Givens rotations; otherwise the
+    rows are folded together by one Householder block update at the end.
+    """
     n_lin = lin.shape[0]
     z = np.empty(6 + n_lin)
     zr = np.empty(r_aug.shape[0])
     g = np.empty((n_lin, 3))
     record = history.shape[0] > 0
+    block = np.empty((r_aug.shape[0], 0 if record else measured.shape[0]))
+    m = 0
     for k in range(measured.shape[0]):
-        fold_sample(
+        used = sample_row(
             measured[k], moment[k], force[k], in_window[k], dt, estimate_com, free_idx,
             known_idx, known_val, noise_var, compensate, chi_exp, chi_coef, w_prev, lin,
-            g_prev, q, r_aug, corr, n_rows, z, zr, g,
+            g_prev, q, corr, z, zr, g,
         )  # fmt: skip
+        if used:
+            if record:
+                givens_fold(r_aug, zr)
+            else:
+                block[:, m] = zr
+                m += 1
+            n_rows[0] += 1
         if record:
             history[k] = r_aug
+    if m > 0:
+        householder_fold(r_aug, block, m)
 
 
 @njit(cache=True, parallel=True)
