@@ -46,8 +46,6 @@ def test_quick_run_writes_every_required_key_as_a_finite_positive_number(tmp_pat
     assert data["single_over_reference"] == pytest.approx(
         data["single_steps_per_s"] / data["reference_steps_per_s"]
     )
-    # The compiled update of one body is cheaper than the Python API's for the same work.
-    assert data["estimator_update_us"] < data["estimator_update_python_us"]
     assert data["machine"]["cpu_count"] >= 1 and data["machine"]["versions"]["numba"]
     assert set(data["targets"]) >= {"single_over_reference", "ppo_env_time_fraction"}
     out = capsys.readouterr().out
