@@ -139,3 +139,14 @@ def test_linear_learning_rate_schedule():
     assert PPOParams().sb3_kwargs()["learning_rate"] == 3e-4
     with pytest.raises(ValueError, match="learning_rate_schedule='cosine'"):
         PPOParams(learning_rate_schedule="cosine")
+
+
+def test_observation_normalization_is_saved_and_used_by_evaluation(tmp_path):
+    from agents.evaluate import make_policy
+
+    run = tmp_path / "normalized"
+    config = _tiny(normalize_observations=True)
+    train(config, run, progress_bar=False)
+    assert (run / "vecnormalize.pkl").exists() and (run / "best_vecnormalize.pkl").exists()
+    policy = make_policy(str(run), config.env_id, config.env_kwargs)
+    assert policy.obs_rms is not None and np.all(policy.obs_rms.var > 0)
