@@ -33,6 +33,7 @@ from agents.rollout import (
     ScriptedPolicy,
     rollout,
 )
+from massprops_env.cli import check_output_file
 from massprops_env.config import ENV_DEFAULTS, INERTIA_ENV_ID, EnvConfig
 
 SCRIPTED = ("single", "triple", "thrusting")
@@ -426,6 +427,7 @@ def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int
 
     parser = build_parser(prog)
     args = parser.parse_args(argv)
+    check_output_file(parser, args.json, "--json")
     try:
         seeds = parse_seeds(args.seeds)
         for spec in args.policies:
@@ -443,7 +445,6 @@ def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int
     except (ValueError, argparse.ArgumentTypeError) as error:
         parser.error(str(error))
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
     return 0
 

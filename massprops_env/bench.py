@@ -49,6 +49,7 @@ import numpy as np
 from numba import njit
 
 import massprops_env  # noqa: F401  (registers the ids)
+from massprops_env.cli import check_output_file
 from massprops_env.config import INERTIA_ENV_ID, EnvConfig
 from massprops_env.core import episodes
 from massprops_env.core.dynamics import rk4_sample
@@ -1222,13 +1223,7 @@ def main(argv: list[str] | None = None, prog: str = "massprops bench") -> int:
     parser = _parser(prog)
     args = parser.parse_args(argv)
     # Check the output location before the run, so that a bad path costs no time.
-    if args.json is not None:
-        if args.json.is_dir():
-            parser.error(f"--json {args.json}: is a directory, expected a file path")
-        try:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as error:
-            parser.error(f"--json {args.json}: cannot create its directory: {error}")
+    check_output_file(parser, args.json, "--json")
     results = run_bench(quick=args.quick, skip_ppo=args.skip_ppo, seed=args.seed)
     print(format_report(results))
     if args.json is not None:

@@ -19,6 +19,19 @@ SUBCOMMANDS = {
 }
 
 
+def check_output_file(parser: argparse.ArgumentParser, path, flag: str) -> None:
+    """Before a long run: ``path`` must be a file path whose folder exists or can be made;
+    otherwise an argparse error naming ``flag`` (exit code 2)."""
+    if path is None:
+        return
+    if path.is_dir():
+        parser.error(f"{flag} {path}: is a directory, expected a file path")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        parser.error(f"{flag} {path}: cannot create its directory: {error}")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from massprops_env.cli import check_output_file
 from massprops_env.core.dynamics import kinetic_energy
 from massprops_env.core.estimator import (
     COND_CAP,
@@ -685,13 +686,7 @@ def main(argv: list[str] | None = None, prog: str = "massprops reproduce") -> in
     parser = _parser(prog)
     args = parser.parse_args(argv)
     # Check the output locations before the run, so that a bad path costs no time.
-    if args.json is not None:
-        if args.json.is_dir():
-            parser.error(f"--json {args.json}: is a directory, expected a file path")
-        try:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as error:
-            parser.error(f"--json {args.json}: cannot create its directory: {error}")
+    check_output_file(parser, args.json, "--json")
     if args.figures is not None:
         try:
             args.figures.mkdir(parents=True, exist_ok=True)

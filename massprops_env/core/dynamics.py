@@ -87,16 +87,18 @@ def propagate_body(w0, inertia, inertia_inv, moments, dt, n_substeps, rates):
         w[:] = rates[k]
 
 
-@njit(cache=True, parallel=True)
-def _propagate_parallel(w0, inertia, inertia_inv, moments, dt, n_substeps, rates):
-    for b in prange(w0.shape[0]):
-        propagate_body(w0[b], inertia[b], inertia_inv[b], moments[b], dt, n_substeps, rates[b])
+def _make_propagate_kernel(parallel: bool):
+    loop = prange if parallel else range
+
+    def kernel(w0, inertia, inertia_inv, moments, dt, n_substeps, rates):
+        for b in loop(w0.shape[0]):
+            propagate_body(w0[b], inertia[b], inertia_inv[b], moments[b], dt, n_substeps, rates[b])
+
+    return njit(cache=True, parallel=parallel)(kernel)
 
 
-@njit(cache=True)
-def _propagate_serial(w0, inertia, inertia_inv, moments, dt, n_substeps, rates):
-    for b in range(w0.shape[0]):
-        propagate_body(w0[b], inertia[b], inertia_inv[b], moments[b], dt, n_substeps, rates[b])
+_propagate_serial = _make_propagate_kernel(parallel=False)
+_propagate_parallel = _make_propagate_kernel(parallel=True)
 
 
 PARALLEL_MIN_BATCH = 32

@@ -322,30 +322,26 @@ def _update_body(
         householder_fold(r_aug, block, m)
 
 
-@njit(cache=True, parallel=True)
-def _update_parallel(
-    measured, moment, force, in_window, dt, estimate_com, free_idx, known_idx, known_val,
-    noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, history,
-):  # fmt: skip
-    for b in prange(measured.shape[0]):
-        _update_body(
-            measured[b], moment[b], force[b], in_window[b], dt, estimate_com, free_idx,
-            known_idx, known_val[b], noise_var, compensate, chi_exp, chi_coef, w_prev[b],
-            lin[b], g_prev[b], q[b], r_aug[b], corr[b], n_rows[b : b + 1], history[b],
-        )  # fmt: skip
+def _make_update_kernel(parallel: bool):
+    loop = prange if parallel else range
+
+    def kernel(
+        measured, moment, force, in_window, dt, estimate_com, free_idx, known_idx, known_val,
+        noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows,
+        history,
+    ):  # fmt: skip
+        for b in loop(measured.shape[0]):
+            _update_body(
+                measured[b], moment[b], force[b], in_window[b], dt, estimate_com, free_idx,
+                known_idx, known_val[b], noise_var, compensate, chi_exp, chi_coef, w_prev[b],
+                lin[b], g_prev[b], q[b], r_aug[b], corr[b], n_rows[b : b + 1], history[b],
+            )  # fmt: skip
+
+    return njit(cache=True, parallel=parallel)(kernel)
 
 
-@njit(cache=True)
-def _update_serial(
-    measured, moment, force, in_window, dt, estimate_com, free_idx, known_idx, known_val,
-    noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, history,
-):  # fmt: skip
-    for b in range(measured.shape[0]):
-        _update_body(
-            measured[b], moment[b], force[b], in_window[b], dt, estimate_com, free_idx,
-            known_idx, known_val[b], noise_var, compensate, chi_exp, chi_coef, w_prev[b],
-            lin[b], g_prev[b], q[b], r_aug[b], corr[b], n_rows[b : b + 1], history[b],
-        )  # fmt: skip
+_update_serial = _make_update_kernel(parallel=False)
+_update_parallel = _make_update_kernel(parallel=True)
 
 
 @njit(cache=True)
@@ -491,26 +487,23 @@ def solve_body(
     return smax / smin
 
 
-@njit(cache=True, parallel=True)
-def _solve_parallel(
-    r_aug, n_rows, corr, t_red, compensate, rank_tol, trust, cap, theta, sd, sv, cond, status
-):
-    for b in prange(r_aug.shape[0]):
-        cond[b] = solve_body(
-            r_aug[b], n_rows[b], corr[b], t_red[b], compensate, rank_tol, trust, cap,
-            theta[b], sd[b], sv[b], status[b],
-        )  # fmt: skip
+def _make_solve_kernel(parallel: bool):
+    loop = prange if parallel else range
+
+    def kernel(
+        r_aug, n_rows, corr, t_red, compensate, rank_tol, trust, cap, theta, sd, sv, cond, status
+    ):
+        for b in loop(r_aug.shape[0]):
+            cond[b] = solve_body(
+                r_aug[b], n_rows[b], corr[b], t_red[b], compensate, rank_tol, trust, cap,
+                theta[b], sd[b], sv[b], status[b],
+            )  # fmt: skip
+
+    return njit(cache=True, parallel=parallel)(kernel)
 
 
-@njit(cache=True)
-def _solve_serial(
-    r_aug, n_rows, corr, t_red, compensate, rank_tol, trust, cap, theta, sd, sv, cond, status
-):
-    for b in range(r_aug.shape[0]):
-        cond[b] = solve_body(
-            r_aug[b], n_rows[b], corr[b], t_red[b], compensate, rank_tol, trust, cap,
-            theta[b], sd[b], sv[b], status[b],
-        )  # fmt: skip
+_solve_serial = _make_solve_kernel(parallel=False)
+_solve_parallel = _make_solve_kernel(parallel=True)
 
 
 # ----------------------------------------------------------------------------------------------
