@@ -2,12 +2,12 @@
 MassProps/SaferInertia-v0:
   policy: MlpPolicy
   n_envs: 16
-  n_timesteps: 3000000.0
+  n_timesteps: 5000000.0
   learning_rate: 0.0003
   n_steps: 256
   batch_size: 1024
   n_epochs: 10
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.01
@@ -44,7 +44,7 @@ MassProps/SaferInertia-v0:
 MassProps/SaferMassProps-v0:
   policy: MlpPolicy
   n_envs: 16
-  n_timesteps: 3000000.0
+  n_timesteps: 12000000.0
   learning_rate: 0.0003
   n_steps: 256
   batch_size: 1024

@@ -1,17 +1,18 @@
-# Default PPO run: learn an excitation policy for the inertia env (c.m. known) on randomized
-# plants with gyro noise, the estimator's state in the observation.
+# Default PPO run (the README's main command, about 10 minutes of training here): learn an
+# excitation policy for the inertia env (c.m. known) on randomized plants with gyro noise, the
+# estimator's state in the observation. configs/train/inertia.yaml is the same run, longer.
 env_id: MassProps/SaferInertia-v0
 env_kwargs:
   observe_estimator: true
 n_envs: 16
-total_timesteps: 3000000
+total_timesteps: 5000000
 seed: 0
 ppo:
   learning_rate: 0.0003
   n_steps: 256
   batch_size: 1024
   n_epochs: 10
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.01

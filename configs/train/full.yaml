@@ -1,10 +1,10 @@
-# PPO for the full env (inertia and c.m.).
-
+# The committed full-env policy (results/full): inertia and c.m. on randomized plants with
+# gyro noise, the estimator's state in the observation; 12M steps (within 45 minutes here).
 env_id: MassProps/SaferMassProps-v0
 env_kwargs:
   observe_estimator: true
 n_envs: 16
-total_timesteps: 3000000
+total_timesteps: 12000000
 seed: 0
 ppo:
   learning_rate: 0.0003
