@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import multiprocessing
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -203,7 +204,9 @@ def evaluate_policies(
                 "evaluation's; evaluate it on its own env (omit --env-id / --env-kwarg)"
             )
     if processes > 1:
-        with ProcessPoolExecutor(max_workers=processes) as pool:
+        # spawn, not fork: a forked child of a process that ran numba's OpenMP threads can hang.
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=processes, mp_context=context) as pool:
             futures = [pool.submit(_evaluate_one, s, env_id, env_kwargs, seeds, 1) for s in specs]
             done = [f.result() for f in futures]
     else:

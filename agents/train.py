@@ -266,7 +266,8 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument("--resume", type=Path, help="continue from a model zip or run folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
-        "--evaluate", default="triple,single,random,coast,greedy", metavar="POLICIES",
+        "--evaluate", default="triple,single,thrusting,random,coast,openloop,greedy",
+        metavar="POLICIES",
         help="after training, compare the trained policy with these on held-out plants "
         "(comma-separated, '' for none; default: %(default)s)",
     )  # fmt: skip
