@@ -46,7 +46,11 @@ def build_training_env(config: TrainConfig, n_envs: int | None = None, seed: int
 
     from massprops_env.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env(config.env_id, n_envs or config.n_envs, **config.env_kwargs)
+    # PPO reads no env info beyond terminal_observation and TimeLimit.truncated (always
+    # there): copying the rest into 16 dicts a step would only cost time.
+    venv = make_sb3_vec_env(
+        config.env_id, n_envs or config.n_envs, info_keys=(), **config.env_kwargs
+    )
     venv.seed(config.seed if seed is None else seed)
     return VecMonitor(venv)
 

@@ -130,13 +130,18 @@ class SaferSB3VecEnv(VecEnv):
 
 
 def make_sb3_vec_env(
-    env_id: str, num_envs: int, seed: int | None = None, **env_kwargs: Any
+    env_id: str,
+    num_envs: int,
+    seed: int | None = None,
+    info_keys: Sequence[str] | None = None,
+    **env_kwargs: Any,
 ) -> SaferSB3VecEnv:
-    """The native vector env of ``env_id`` with ``num_envs`` envs, as an SB3 VecEnv."""
+    """The native vector env of ``env_id`` with ``num_envs`` envs, as an SB3 VecEnv
+    (``info_keys``: see `SaferSB3VecEnv`)."""
     vector_env = gym.make_vec(
         env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs
     )
-    venv = SaferSB3VecEnv(vector_env)
+    venv = SaferSB3VecEnv(vector_env, info_keys=info_keys)
     if seed is not None:
         venv.seed(seed)
     return venv
