@@ -758,10 +758,10 @@ def bench_ppo(sizes: Sizes) -> dict[str, Any]:
     """A short PPO run with the default training config; share of wall time in the env."""
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
+    from stable_baselines3.common.vec_env import VecEnvWrapper
 
     from agents.config import load_train_config
-    from massprops_env.sb3 import make_sb3_vec_env
+    from agents.train import build_training_env
 
     class TimedVecEnv(VecEnvWrapper):
         """Adds up the wall time of reset/step_async/step_wait of the wrapped VecEnv."""
@@ -798,13 +798,7 @@ def bench_ppo(sizes: Sizes) -> dict[str, Any]:
         if sizes.ppo_n_steps is not None:
             kwargs["n_steps"] = sizes.ppo_n_steps
             kwargs["batch_size"] = min(kwargs["batch_size"], sizes.ppo_n_steps * config.n_envs)
-        venv = TimedVecEnv(
-            VecMonitor(
-                make_sb3_vec_env(
-                    config.env_id, config.n_envs, seed=config.seed, **config.env_kwargs
-                )
-            )
-        )
+        venv = TimedVecEnv(build_training_env(config))  # the training's own wrapper stack
         model = PPO("MlpPolicy", venv, seed=config.seed, device="cpu", verbose=0, **kwargs)
         totals: dict[str, float] = {}
         timesteps = sizes.ppo_rollouts * config.n_envs * kwargs["n_steps"]
