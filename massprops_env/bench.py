@@ -535,7 +535,7 @@ def bench_single(sizes: Sizes, seed: int) -> dict[str, Any]:
         "compiled kernel (_step_serial -> _step_body)": us["kernel"],
         "EpisodeBatch.step Python (action rows, info arrays, masks)": us["engine_step"]
         - us["kernel"],
-        "SaferEnv.step Python (action check, unbatch_info)": us["safer_step"] - us["engine_step"],
+        "SaferEnv.step Python (action check, info dict)": us["safer_step"] - us["engine_step"],
         "Gymnasium wrappers (TimeLimit, OrderEnforcing, PassiveEnvChecker)": us["step"]
         - us["safer_step"],
         "resets (amortized)": us["reset"],
@@ -1007,7 +1007,7 @@ def _diagnosis(results: dict[str, Any]) -> list[str]:
         lines.append(
             f"  - a single-env step is {single_us:.0f} us: the compiled kernel {kernel_us:.0f} us "
             f"({100 * kernel_us / single_us:.0f} %; in it the estimator update "
-            f"{results['estimator_update_us']:.0f} us, of which the 50 Givens folds "
+            f"{results['estimator_update_us']:.0f} us, of which building and folding the 50 rows "
             f"{results['estimator_fold_us']:.0f} us), the Python around it {python:.0f} us "
             f"({100 * python / single_us:.0f} %, mostly building the info dict)."
         )
@@ -1156,7 +1156,7 @@ def format_report(results: dict[str, Any]) -> str:
     section(
         "compiled floor, per step (parts timed in their own compiled loops)",
         {
-            "estimator: 50 rows folded (Givens)": fold,
+            "estimator: 50 rows built and folded (block Householder)": fold,
             "estimator: solve (SVD, SDs)": update - fold,
             "dynamics: 50 samples of RK4": rk4,
             "rest (jet select, gyro, reward, observation)": max(floor_us - update - rk4, 0.0),
