@@ -8,12 +8,17 @@ values raise ValueError naming the file and the field.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from massprops_env.config import CONFIG_DIR, check_keys, env_section, read_yaml
+from massprops_env.config import (
+    CONFIG_DIR,
+    check_field_types,
+    check_keys,
+    env_section,
+    read_yaml,
+)
 
 DEFAULT_TRAIN_CONFIG = CONFIG_DIR / "train" / "default.yaml"
 ACTIVATIONS = ("tanh", "relu")
@@ -158,21 +163,7 @@ def _require(ok: bool, name: str, value: Any, why: str) -> None:
 
 
 def _check_numbers(obj: Any) -> None:
-    for f in fields(obj):
-        value = getattr(obj, f.name)
-        if f.type == "int":
-            ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
-            _require(ok, f.name, value, "must be a non-negative integer")
-        elif f.type == "float":
-            ok = (
-                isinstance(value, (int, float))
-                and not isinstance(value, bool)
-                and math.isfinite(value)
-            )
-            _require(ok, f.name, value, "must be a finite number")
-            object.__setattr__(obj, f.name, float(value))
-        elif f.type == "bool":
-            _require(isinstance(value, bool), f.name, value, "must be true or false")
+    check_field_types(obj, int_minimum=0)
 
 
 def _section(cls, data: Any, name: str):

@@ -89,23 +89,7 @@ class EnvConfig:
     error_cap_percent: float = 100.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.type == "bool":
-                _require(isinstance(value, bool), f.name, value, "must be true or false")
-            elif f.type == "int":
-                _require(
-                    isinstance(value, int) and not isinstance(value, bool) and value >= 1,
-                    f.name, value, "must be a positive integer",
-                )  # fmt: skip
-            elif f.type == "float":
-                _require(
-                    isinstance(value, (int, float))
-                    and not isinstance(value, bool)
-                    and math.isfinite(value),
-                    f.name, value, "must be a finite number",
-                )  # fmt: skip
-                object.__setattr__(self, f.name, float(value))
+        check_field_types(self, int_minimum=1)
         bias = self.gyro_bias_deg_s
         ok = isinstance(bias, (list, tuple)) and len(bias) == 3
         ok = ok and all(isinstance(b, (int, float)) and math.isfinite(b) for b in bias)
@@ -176,6 +160,25 @@ class EnvConfig:
         if isinstance(merged.get("gyro_bias_deg_s"), list):
             merged["gyro_bias_deg_s"] = tuple(merged["gyro_bias_deg_s"])
         return cls(**merged)
+
+
+def check_field_types(obj: Any, int_minimum: int = 0) -> None:
+    """ValueError naming the first field of the dataclass ``obj`` whose value does not fit its
+    annotation ("bool", "int" >= ``int_minimum``, finite "float"); floats are stored as float."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if f.type == "bool":
+            _require(isinstance(value, bool), f.name, value, "must be true or false")
+        elif f.type == "int":
+            ok = isinstance(value, int) and not isinstance(value, bool) and value >= int_minimum
+            why = {0: "a non-negative integer", 1: "a positive integer"}.get(
+                int_minimum, f"an integer >= {int_minimum}"
+            )
+            _require(ok, f.name, value, f"must be {why}")
+        elif f.type == "float":
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            _require(ok and math.isfinite(value), f.name, value, "must be a finite number")
+            object.__setattr__(obj, f.name, float(value))
 
 
 def _require(ok: bool, name: str, value: Any, why: str) -> None:
