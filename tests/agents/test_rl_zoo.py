@@ -1,3 +1,4 @@
+import importlib.util
 import subprocess
 import sys
 
@@ -12,7 +13,9 @@ def test_committed_zoo_file_is_the_one_the_training_configs_generate():
 
 @pytest.mark.slow
 def test_rl_zoo3_trains_with_the_documented_command(tmp_path):
-    pytest.importorskip("rl_zoo3")
+    # Only look for rl_zoo3: importing it here would patch gymnasium's TimeLimit for the rest of
+    # the session (rl_zoo3.gym_patches adds "TimeLimit.truncated" to every info).
+    assert importlib.util.find_spec("rl_zoo3"), "rl-zoo3 comes with the test extra: .[test]"
     command = [
         sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo",
         "--env", "MassProps/SaferInertia-v0", "--gym-packages", "massprops_env",
