@@ -34,7 +34,7 @@ from agents.rollout import (
     ScriptedPolicy,
     rollout,
 )
-from massprops_env.cli import check_output_file
+from massprops_env.arguments import check_output_file, parse_env_kwarg
 from massprops_env.config import ENV_DEFAULTS, INERTIA_ENV_ID, EnvConfig
 
 SCRIPTED = ("single", "triple", "thrusting")
@@ -426,8 +426,6 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int:
-    from agents.train import parse_env_kwarg
-
     parser = build_parser(prog)
     args = parser.parse_args(argv)
     check_output_file(parser, args.json, "--json")

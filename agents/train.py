@@ -24,20 +24,10 @@ import numpy as np
 import yaml
 
 from agents.config import DEFAULT_TRAIN_CONFIG, TrainConfig, load_train_config
+from massprops_env.arguments import non_negative_int, parse_env_kwarg, positive_int
 from massprops_env.config import ENV_DEFAULTS
 
 RUNS_DIR = Path("runs")
-
-
-def parse_env_kwarg(text: str) -> tuple[str, Any]:
-    """``KEY=VALUE`` with VALUE read as YAML (numbers, booleans, lists)."""
-    if "=" not in text:
-        raise argparse.ArgumentTypeError(f"--env-kwarg {text!r}: expected KEY=VALUE")
-    key, value = text.split("=", 1)
-    try:
-        return key.strip(), yaml.safe_load(value)
-    except yaml.YAMLError as error:
-        raise argparse.ArgumentTypeError(f"--env-kwarg {text!r}: bad value ({error})") from None
 
 
 def build_training_env(config: TrainConfig, n_envs: int | None = None, seed: int | None = None):
@@ -258,9 +248,9 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help="training YAML (default: configs/train/default.yaml; a bare name looks in "
         "configs/train/)",
     )  # fmt: skip
-    parser.add_argument("--total-timesteps", type=_positive_int, help="override total_timesteps")
-    parser.add_argument("--seed", type=_non_negative_int, help="override seed")
-    parser.add_argument("--n-envs", type=_positive_int, help="override n_envs")
+    parser.add_argument("--total-timesteps", type=positive_int, help="override total_timesteps")
+    parser.add_argument("--seed", type=non_negative_int, help="override seed")
+    parser.add_argument("--n-envs", type=positive_int, help="override n_envs")
     parser.add_argument("--env-id", choices=sorted(ENV_DEFAULTS), help="override env_id")
     parser.add_argument(
         "--env-kwarg", action="append", type=parse_env_kwarg, default=[], metavar="KEY=VALUE",
@@ -280,27 +270,6 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help="held-out plants of that comparison (default: %(default)s)",
     )  # fmt: skip
     return parser
-
-
-def _positive_int(text: str) -> int:
-    value = _int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive integer")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    value = _int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a non-negative integer")
-    return value
-
-
-def _int(text: str) -> int:
-    try:
-        return int(float(text)) if float(text).is_integer() else int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
 
 
 def main(argv: list[str] | None = None, prog: str = "massprops train") -> int:

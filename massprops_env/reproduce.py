@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from massprops_env.cli import check_output_file
+from massprops_env.arguments import check_output_file, positive_int
 from massprops_env.core.dynamics import kinetic_energy
 from massprops_env.core.estimator import (
     COND_CAP,
@@ -641,16 +641,6 @@ def _polhode_figure(records: dict[str, dict[str, Record]]):
 # ----------------------------------------------------------------------------------------------
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
-    return value
-
-
 def _parser(prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=prog,
@@ -662,7 +652,7 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--seeds",
-        type=_positive_int,
+        type=positive_int,
         default=DEFAULT_SEEDS,
         metavar="N",
         help=f"noise seeds 0..N-1 per noise case (default {DEFAULT_SEEDS})",

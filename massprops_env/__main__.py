@@ -1,5 +1,0 @@
-import sys
-
-from massprops_env.cli import main
-
-sys.exit(main())
