@@ -11,14 +11,18 @@ import difflib
 import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from massprops_env.core.jet_select import ACTION_MODES
+from massprops_env.core.plants import PLANT_CHOICES
+
+if TYPE_CHECKING:
+    from massprops_env.core.episodes import EpisodeParams
+
 INERTIA_ENV_ID = "MassProps/SaferInertia-v0"
 FULL_ENV_ID = "MassProps/SaferMassProps-v0"
-ACTION_MODES = ("discrete", "multidiscrete")
-PLANT_MODES = ("randomized", "nominal")
 ESTIMATORS = ("lse", "bias_compensated")
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
@@ -97,7 +101,7 @@ class EnvConfig:
         object.__setattr__(self, "gyro_bias_deg_s", tuple(float(b) for b in bias))
         for name, choices in (
             ("action_mode", ACTION_MODES),
-            ("plant", PLANT_MODES),
+            ("plant", PLANT_CHOICES),
             ("estimator", ESTIMATORS),
         ):
             _require(
@@ -145,6 +149,53 @@ class EnvConfig:
     def max_episode_steps(self) -> int:
         """Decision intervals per episode."""
         return round(self.episode_duration / self.decision_interval)
+
+    def episode_params(self) -> EpisodeParams:
+        """The core's parameters of these episodes, in SI units (degrees converted here).
+
+        Imports the numerical core, which ``import massprops_env`` does not load.
+        """
+        from massprops_env.core.episodes import EpisodeParams, RewardParams
+        from massprops_env.core.estimator import EstimatorSpec
+        from massprops_env.core.params import GyroParams
+        from massprops_env.core.plants import PlantDistribution
+        from massprops_env.core.safer import SaferModel
+
+        gyro = GyroParams.from_degrees(
+            self.gyro_rate_hz, self.gyro_noise_deg_s, self.gyro_bias_deg_s
+        )
+        model = SaferModel(gyro=gyro)
+        return EpisodeParams(
+            model=model,
+            estimator=EstimatorSpec(
+                estimate_com=self.estimate_com,
+                compensate_bias=self.estimator == "bias_compensated",
+                noise_sd=gyro.noise_sd,
+            ),
+            plants=PlantDistribution(
+                model.nominal,
+                self.moment_spread,
+                math.radians(self.axis_tilt_deg),
+                self.com_offset_m,
+            ),
+            plant=self.plant,
+            action_mode=self.action_mode,
+            decision_interval=self.decision_interval,
+            duration=self.episode_duration,
+            jet_budget=self.jet_budget,
+            rate_limit=math.radians(self.rate_limit_deg_s),
+            n_substeps=self.n_substeps,
+            observe_estimator=self.observe_estimator,
+            reward=RewardParams(
+                cond_weight=self.cond_weight,
+                error_weight=self.error_weight,
+                propellant_cost=self.propellant_cost,
+                rate_limit_penalty=self.rate_limit_penalty,
+                log10_cond_cap=self.log10_cond_cap,
+                error_floor_percent=self.error_floor_percent,
+                error_cap_percent=self.error_cap_percent,
+            ),
+        )
 
     def as_kwargs(self) -> dict[str, Any]:
         """The config as plain env kwargs (YAML- and JSON-friendly)."""

@@ -9,20 +9,25 @@ import numpy as np
 from gymnasium import spaces
 
 from massprops_env.config import EnvConfig, check_keys
-from massprops_env.core.episodes import EpisodeBatch, observation_bounds, observation_names
+from massprops_env.core.episodes import (
+    EpisodeBatch,
+    EpisodeParams,
+    observation_bounds,
+    observation_names,
+)
 from massprops_env.core.params import MassProperties
 from massprops_env.core.safer import COMMAND_NAMES
 
 RESET_OPTIONS = {"plant"}
 
 
-def make_spaces(config: EnvConfig) -> tuple[spaces.Space, spaces.Box]:
-    """(action space, observation space) of an env with ``config``."""
-    if config.action_mode == "discrete":
+def make_spaces(params: EpisodeParams) -> tuple[spaces.Space, spaces.Box]:
+    """(action space, observation space) of an env running episodes ``params``."""
+    if params.action_mode == "discrete":
         action_space: spaces.Space = spaces.Discrete(len(COMMAND_NAMES))
     else:
         action_space = spaces.MultiDiscrete([3] * 6)
-    low, high = observation_bounds(config)
+    low, high = observation_bounds(params)
     return action_space, spaces.Box(low, high, dtype=np.float32)
 
 
@@ -151,9 +156,9 @@ class SaferEnv(gym.Env):
             )
         self.config = EnvConfig.from_kwargs(**kwargs)
         self.render_mode = render_mode
-        self.engine = EpisodeBatch(self.config, 1)
-        self.action_space, self.observation_space = make_spaces(self.config)
-        self.observation_names = observation_names(self.config)
+        self.engine = EpisodeBatch(self.config.episode_params(), 1)
+        self.action_space, self.observation_space = make_spaces(self.engine.params)
+        self.observation_names = observation_names(self.engine.params)
         self._needs_reset = True
         self._renderer = None
         self._history: list[dict[str, Any]] = []

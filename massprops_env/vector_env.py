@@ -62,11 +62,11 @@ class SaferVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
-        self.engine = EpisodeBatch(self.config, self.num_envs)
-        self.single_action_space, self.single_observation_space = make_spaces(self.config)
+        self.engine = EpisodeBatch(self.config.episode_params(), self.num_envs)
+        self.single_action_space, self.single_observation_space = make_spaces(self.engine.params)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.observation_names = observation_names(self.config)
+        self.observation_names = observation_names(self.engine.params)
         self._rngs = [None] * self.num_envs
         self._started = False
         self._everyone = np.arange(self.num_envs)

@@ -100,3 +100,18 @@ def test_derived_quantities():
     config = EnvConfig(decision_interval=0.5, episode_duration=60.0)
     assert config.samples_per_step == 25 and config.max_episode_steps == 120
     assert np.isclose(EnvConfig().samples_per_step, 50)
+
+
+def test_episode_params_are_the_config_in_si_units():
+    config = EnvConfig(
+        rate_limit_deg_s=45.0, axis_tilt_deg=5.0, gyro_noise_deg_s=0.2, estimator="bias_compensated"
+    )
+    params = config.episode_params()
+    assert np.isclose(params.rate_limit, np.deg2rad(45.0))
+    assert np.isclose(params.plants.axis_tilt, np.deg2rad(5.0))
+    assert np.isclose(params.model.gyro.noise_sd, np.deg2rad(0.2))
+    assert (
+        params.estimator.compensate_bias and params.estimator.noise_sd == params.model.gyro.noise_sd
+    )
+    assert params.max_steps == config.max_episode_steps
+    assert params.samples_per_step == config.samples_per_step

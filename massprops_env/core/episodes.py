@@ -20,12 +20,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit, prange
 
-from massprops_env.config import EnvConfig
 from massprops_env.core.dynamics import rk4_sample
 from massprops_env.core.estimator import (
     _CHI_COEFFS,
@@ -39,10 +38,114 @@ from massprops_env.core.estimator import (
     solve_body,
 )
 from massprops_env.core.gyro import gyro_noise
-from massprops_env.core.jet_select import AXES, build_action_table
-from massprops_env.core.params import GyroParams, MassProperties, inertia_to_theta
-from massprops_env.core.plants import PlantDistribution
+from massprops_env.core.jet_select import ACTION_MODES, AXES, build_action_table
+from massprops_env.core.params import MassProperties, inertia_to_theta
+from massprops_env.core.plants import PLANT_CHOICES, PlantDistribution
 from massprops_env.core.safer import MAX_JETS_PER_CYCLE, ROTATION_AXES, SaferModel
+
+_WHOLE = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class RewardParams:
+    """How a decision interval is scored (the reward formula above).
+
+    Attributes:
+        cond_weight: weight of the decrease of log10 cond(Phi).
+        error_weight: weight of the decrease of log10 eps (eps in percent).
+        propellant_cost: subtracted per jet-second fired.
+        rate_limit_penalty: subtracted when the rate limit is exceeded.
+        log10_cond_cap: log10 cond(Phi) is capped here (also while Phi is rank-deficient).
+        error_floor_percent: eps below this counts as this, percent.
+        error_cap_percent: eps above this (or while Phi is rank-deficient) counts as this, %.
+    """
+
+    cond_weight: float = 0.5
+    error_weight: float = 1.0
+    propellant_cost: float = 0.0
+    rate_limit_penalty: float = 10.0
+    log10_cond_cap: float = 8.0
+    error_floor_percent: float = 1e-3
+    error_cap_percent: float = 100.0
+
+    def __post_init__(self) -> None:
+        for name in ("cond_weight", "error_weight", "propellant_cost", "rate_limit_penalty"):
+            _check(getattr(self, name) >= 0, name, getattr(self, name), "must be non-negative")
+        for name in ("log10_cond_cap", "error_floor_percent", "error_cap_percent"):
+            _check(getattr(self, name) > 0, name, getattr(self, name), "must be positive")
+        _check(
+            self.error_floor_percent < self.error_cap_percent,
+            "error_floor_percent", self.error_floor_percent, "must be below error_cap_percent",
+        )  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeParams:
+    """Everything the engine needs to run SAFER episodes, in SI units.
+
+    Attributes:
+        model: jets, gyro and the nominal plant.
+        estimator: what the onboard estimator estimates and how (its ``noise_sd`` is the one
+            the bias compensation assumes).
+        plants: the distribution each randomized episode's plant is drawn from.
+        plant: "randomized" (drawn from ``plants`` each episode) or "nominal"
+            (``model.nominal``).
+        action_mode: "discrete" or "multidiscrete" (see `jet_select`).
+        decision_interval: time one action is held, s (a whole number of gyro samples).
+        duration: episode length, s (a whole number of decision intervals).
+        jet_budget: propellant, jet-seconds.
+        rate_limit: body-rate limit on |w|, rad/s.
+        n_substeps: RK4 steps per gyro sample.
+        observe_estimator: the observation carries the estimator's state.
+        reward: the reward's weights and caps.
+        samples_per_step: gyro samples per decision interval (derived).
+        max_steps: decision intervals per episode (derived).
+    """
+
+    model: SaferModel
+    estimator: EstimatorSpec
+    plants: PlantDistribution
+    plant: str = "randomized"
+    action_mode: str = "discrete"
+    decision_interval: float = 1.0
+    duration: float = 60.0
+    jet_budget: float = 30.0
+    rate_limit: float = math.radians(60.0)
+    n_substeps: int = 1
+    observe_estimator: bool = False
+    reward: RewardParams = field(default_factory=RewardParams)
+    samples_per_step: int = field(init=False)
+    max_steps: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        _check(self.plant in PLANT_CHOICES, "plant", self.plant, f"must be one of {PLANT_CHOICES}")
+        _check(
+            self.action_mode in ACTION_MODES,
+            "action_mode", self.action_mode, f"must be one of {ACTION_MODES}",
+        )  # fmt: skip
+        for name in ("decision_interval", "duration", "rate_limit"):
+            value = getattr(self, name)
+            _check(math.isfinite(value) and value > 0, name, value, "must be positive")
+        _check(self.jet_budget >= 0, "jet_budget", self.jet_budget, "must be non-negative")
+        _check(self.n_substeps >= 1, "n_substeps", self.n_substeps, "must be at least 1")
+        samples = self.decision_interval / self.model.gyro.dt
+        _check(
+            abs(samples - round(samples)) < _WHOLE and round(samples) >= 1,
+            "decision_interval", self.decision_interval, "must be a whole number of gyro samples",
+        )  # fmt: skip
+        steps = self.duration / self.decision_interval
+        _check(
+            abs(steps - round(steps)) < _WHOLE and round(steps) >= 1,
+            "duration", self.duration, "must be a whole number of decision intervals",
+        )  # fmt: skip
+        object.__setattr__(self, "samples_per_step", round(samples))
+        object.__setattr__(self, "max_steps", round(steps))
+
+
+def _check(ok: bool, name: str, value, why: str) -> None:
+    if not ok:
+        raise ValueError(f"{name}={value!r}: {why}")
+
 
 RAD_TO_DEG = 180.0 / math.pi
 OBS_RATE_BOUND = 2.0
@@ -247,22 +350,23 @@ class StepOutput:
     truncated: np.ndarray
 
 
-def observation_names(config: EnvConfig) -> list[str]:
+def observation_names(params: EpisodeParams) -> list[str]:
     """Names of the observation's entries, in order."""
     names = [f"w{a}_last" for a in "xyz"] + [f"w{a}_mean" for a in "xyz"]
     names += ["elapsed_fraction", "propellant_left_fraction"]
-    if config.observe_estimator:
-        params = EstimatorSpec(estimate_com=config.estimate_com).names
-        names += ["log10_cond_scaled"] + [f"{p}_hat" for p in params] + [f"{p}_sd" for p in params]
+    if params.observe_estimator:
+        estimated = params.estimator.names
+        names += ["log10_cond_scaled"]
+        names += [f"{p}_hat" for p in estimated] + [f"{p}_sd" for p in estimated]
     return names
 
 
-def observation_bounds(config: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+def observation_bounds(params: EpisodeParams) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) of the observation Box."""
-    n_params = 9 if config.estimate_com else 6
+    n_params = params.estimator.n_params
     low = [-OBS_RATE_BOUND] * 6 + [0.0, 0.0]
     high = [OBS_RATE_BOUND] * 6 + [1.0, 1.0]
-    if config.observe_estimator:
+    if params.observe_estimator:
         low += [0.0] + [-OBS_ESTIMATE_BOUND] * n_params + [0.0] * n_params
         high += [1.0] + [OBS_ESTIMATE_BOUND] * n_params + [OBS_ESTIMATE_BOUND] * n_params
     return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
@@ -272,58 +376,46 @@ class EpisodeBatch:
     """The state of B episodes and the step that advances them.
 
     Args:
-        config: the env config (validated).
+        params: what the episodes are (validated).
         batch: number of bodies B.
-        model: jets, gyro and nominal plant; built from ``config``'s gyro fields by default.
     """
 
-    def __init__(self, config: EnvConfig, batch: int, model: SaferModel | None = None):
-        self.config = config
+    def __init__(self, params: EpisodeParams, batch: int):
+        self.params = params
         self.batch = b = int(batch)
-        gyro = GyroParams.from_degrees(
-            config.gyro_rate_hz, config.gyro_noise_deg_s, config.gyro_bias_deg_s
-        )
-        self.model = model or SaferModel(gyro=gyro)
+        self.model = params.model
         self.gyro = self.model.gyro
-        self.table = build_action_table(config.action_mode, self.model)
-        self.spec = EstimatorSpec(
-            estimate_com=config.estimate_com,
-            compensate_bias=config.estimator == "bias_compensated",
-            noise_sd=self.gyro.noise_sd,
-        )
-        self.distribution = PlantDistribution(
-            self.model.nominal,
-            config.moment_spread,
-            float(np.deg2rad(config.axis_tilt_deg)),
-            config.com_offset_m,
-        )
-        self.samples_per_step = config.samples_per_step
-        self.rate_limit = float(np.deg2rad(config.rate_limit_deg_s))
-        self.obs_size = len(observation_names(config))
+        self.table = build_action_table(params.action_mode, self.model)
+        self.spec = params.estimator
+        self.distribution = params.plants
+        self.samples_per_step = params.samples_per_step
+        self.rate_limit = params.rate_limit
+        self.obs_size = len(observation_names(params))
         n_params = self.spec.n_params
         self.t_red = _reduction_matrix(self.spec, np.zeros((1, 0)))[0]
         # Estimates are observed relative to the nominal parameter norms.
         theta_nominal = self.model.nominal.theta[:n_params]
         self.theta_scale = np.full(n_params, np.linalg.norm(theta_nominal[:6]))
-        if config.estimate_com:
+        if self.spec.estimate_com:
             self.theta_scale[6:] = np.linalg.norm(theta_nominal[6:])
+        reward = params.reward
         consts = np.zeros(N_CONSTS)
         consts[[K_DT, K_SUBSTEPS, K_INTERVAL, K_BUDGET]] = (
-            self.gyro.dt, config.n_substeps, config.decision_interval, config.jet_budget
+            self.gyro.dt, params.n_substeps, params.decision_interval, params.jet_budget
         )  # fmt: skip
         consts[[K_RATE_LIMIT, K_MAX_STEPS, K_W_COND, K_W_ERROR, K_PROPELLANT_COST, K_PENALTY]] = (
-            self.rate_limit, config.max_episode_steps, config.cond_weight, config.error_weight,
-            config.propellant_cost, config.rate_limit_penalty,
+            self.rate_limit, params.max_steps, reward.cond_weight, reward.error_weight,
+            reward.propellant_cost, reward.rate_limit_penalty,
         )  # fmt: skip
         consts[[K_LOG_COND_CAP, K_LOG_ERR_FLOOR, K_LOG_ERR_CAP]] = (
-            config.log10_cond_cap, np.log10(config.error_floor_percent),
-            np.log10(config.error_cap_percent),
+            reward.log10_cond_cap, np.log10(reward.error_floor_percent),
+            np.log10(reward.error_cap_percent),
         )  # fmt: skip
         consts[[K_NOISE_VAR, K_RANK_TOL, K_TRUST]] = (
             self.spec.noise_sd**2, self.spec.rank_tol, self.spec.trust_threshold
         )  # fmt: skip
         consts[[K_ESTIMATE_COM, K_COMPENSATE, K_OBSERVE_ESTIMATOR]] = (
-            config.estimate_com, self.spec.compensate_bias, config.observe_estimator
+            self.spec.estimate_com, self.spec.compensate_bias, params.observe_estimator
         )  # fmt: skip
         self.consts = consts
         self.inertia = np.zeros((b, 3, 3))
@@ -331,7 +423,7 @@ class EpisodeBatch:
         self.com = np.zeros((b, 3))
         self.theta_true = np.zeros((b, n_params))
         self.w_true = np.zeros((b, 3))
-        self.noise = np.zeros((b, config.max_episode_steps, self.samples_per_step, 3))
+        self.noise = np.zeros((b, params.max_steps, self.samples_per_step, 3))
         self.estimator = EstimatorBatch(self.spec, b, self.gyro.dt, np.zeros((b, 3)))
         self.steps = np.zeros(b, dtype=np.int64)
         self.jet_seconds = np.zeros(b)
@@ -354,8 +446,8 @@ class EpisodeBatch:
     # ------------------------------------------------------------------ reset
     def draw_plant(self, rng: np.random.Generator, plant=None) -> tuple[np.ndarray, np.ndarray]:
         """(inertia, c.m.) of a new episode's plant: ``plant`` if given ("nominal",
-        "randomized" or a MassProperties), else the config's choice."""
-        plant = self.config.plant if plant is None else plant
+        "randomized" or a MassProperties), else the params' choice."""
+        plant = self.params.plant if plant is None else plant
         if isinstance(plant, MassProperties):
             return plant.inertia, plant.com
         if plant == "nominal":
@@ -437,8 +529,8 @@ class EpisodeBatch:
 
     def jets_allowed(self) -> np.ndarray:
         """Jets the remaining propellant allows for one interval (B,), 0-4."""
-        left = np.maximum(self.config.jet_budget - self.jet_seconds, 0.0)
-        allowed = np.floor(left / self.config.decision_interval + 1e-9)
+        left = np.maximum(self.params.jet_budget - self.jet_seconds, 0.0)
+        allowed = np.floor(left / self.params.decision_interval + 1e-9)
         return np.minimum(allowed, MAX_JETS_PER_CYCLE).astype(np.int64)
 
     def action_masks(self) -> np.ndarray:
@@ -483,8 +575,8 @@ class EpisodeBatch:
         """Body ``b``'s info as Python scalars and fresh arrays: the values of `info` for
         that body, built without batched arrays (the single env's hot path)."""
         flags, sv = self.flags[b], self.sv[b]
-        left = max(self.config.jet_budget - float(self.jet_seconds[b]), 0.0)
-        allowed = min(math.floor(left / self.config.decision_interval + 1e-9), MAX_JETS_PER_CYCLE)
+        left = max(self.params.jet_budget - float(self.jet_seconds[b]), 0.0)
+        allowed = min(math.floor(left / self.params.decision_interval + 1e-9), MAX_JETS_PER_CYCLE)
         if self.table.mode == "discrete":
             mask = self.table.requested_jets <= allowed
         else:

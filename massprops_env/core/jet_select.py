@@ -30,6 +30,7 @@ from massprops_env.core.safer import (
     SaferModel,
 )
 
+ACTION_MODES = ("discrete", "multidiscrete")
 AXES = ROTATION_AXES + TRANSLATION_AXES
 _SIGNS = {1: "+", 2: "-"}
 
@@ -119,7 +120,7 @@ def build_action_table(mode: str, model: SaferModel) -> ActionTable:
     elif mode == "multidiscrete":
         parts = [select_multidiscrete(c) for c in itertools.product(range(3), repeat=6)]
     else:
-        raise ValueError(f"action_mode must be 'discrete' or 'multidiscrete', got {mode!r}")
+        raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {mode!r}")
     jet_sets, requested, names = [], [], []
     for admitted, _ in parts:
         requested.append(sum(len(model.jets_of(p)) for p in admitted))

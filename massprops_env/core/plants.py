@@ -8,6 +8,9 @@ import numpy as np
 
 from massprops_env.core.params import MassProperties, check_physical_inertia
 
+PLANT_CHOICES = ("randomized", "nominal")
+"""An episode's plant: drawn from a `PlantDistribution`, or the nominal one."""
+
 
 def axis_angle_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation matrix turning by ``angle`` (rad) about the unit ``axis`` (Rodrigues)."""

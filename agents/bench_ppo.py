@@ -1,0 +1,99 @@
+"""The share of a short PPO run (the default training config, its own wrapper stack) spent
+inside the env: the bench's one measurement that needs the agents layer."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numba
+
+from massprops_env.bench.timing import Sizes, timing
+from massprops_env.core import episodes
+
+
+def bench_ppo(sizes: Sizes) -> dict[str, Any]:
+    """A short PPO run with the default training config; share of wall time in the env."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from agents.config import load_train_config
+    from agents.train import build_training_env
+
+    class TimedVecEnv(VecEnvWrapper):
+        """Adds up the wall time of reset/step_async/step_wait of the wrapped VecEnv."""
+
+        def __init__(self, venv):
+            super().__init__(venv)
+            self.seconds = 0.0
+
+        def reset(self):
+            start = time.perf_counter()
+            try:
+                return self.venv.reset()
+            finally:
+                self.seconds += time.perf_counter() - start
+
+        def step_async(self, actions):
+            start = time.perf_counter()
+            self.venv.step_async(actions)
+            self.seconds += time.perf_counter() - start
+
+        def step_wait(self):
+            start = time.perf_counter()
+            try:
+                return self.venv.step_wait()
+            finally:
+                self.seconds += time.perf_counter() - start
+
+    config = load_train_config()
+    saved_threads = torch.get_num_threads(), numba.get_num_threads()
+    torch.set_num_threads(config.torch_threads)
+    numba.set_num_threads(config.env_threads)
+    try:
+        kwargs = config.ppo.sb3_kwargs()
+        if sizes.ppo_n_steps is not None:
+            kwargs["n_steps"] = sizes.ppo_n_steps
+            kwargs["batch_size"] = min(kwargs["batch_size"], sizes.ppo_n_steps * config.n_envs)
+        venv = TimedVecEnv(build_training_env(config))  # the training's own wrapper stack
+        model = PPO("MlpPolicy", venv, seed=config.seed, device="cpu", verbose=0, **kwargs)
+        totals: dict[str, float] = {}
+        timesteps = sizes.ppo_rollouts * config.n_envs * kwargs["n_steps"]
+        with (
+            timing(model, "train", totals, "train"),
+            timing(venv.unwrapped.vector_env, "step", totals, "vector_step"),
+            timing(episodes, "_step_serial", totals, "kernel"),
+            timing(episodes, "_step_parallel", totals, "kernel"),
+        ):
+            start = time.perf_counter()
+            model.learn(total_timesteps=timesteps)
+            wall = time.perf_counter() - start
+        venv.close()
+    finally:
+        torch.set_num_threads(saved_threads[0])
+        numba.set_num_threads(saved_threads[1])
+    return {
+        "env_time_fraction": venv.seconds / wall,
+        "steps_per_s": model.num_timesteps / wall,
+        "timesteps": int(model.num_timesteps),
+        "wall_s": wall,
+        "n_envs": config.n_envs,
+        "n_steps": kwargs["n_steps"],
+        "torch_threads": config.torch_threads,
+        "env_threads": config.env_threads,
+        "profile_share": {
+            "env: compiled kernel": totals["kernel"] / wall,
+            "env: SaferVectorEnv/EpisodeBatch Python": (totals["vector_step"] - totals["kernel"])
+            / wall,
+            "env: SB3 adapter (per-env info dicts), VecMonitor, resets": (
+                venv.seconds - totals["vector_step"]
+            )
+            / wall,
+            "PPO updates (train)": totals["train"] / wall,
+            "rollout collection outside the env (policy forward, buffer)": (
+                wall - venv.seconds - totals["train"]
+            )
+            / wall,
+        },
+    }

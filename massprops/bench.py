@@ -1,0 +1,440 @@
+"""``massprops bench``: how fast the env, the vector env, the estimator and PPO on them run.
+
+Measurements (all on ``MassProps/SaferInertia-v0`` with its default config):
+
+- single env steps/s through ``gym.make`` (Gymnasium's wrappers included), random actions
+  sampled before the timed loop, resets included as episodes end;
+- vector env env-steps/s at N = 1, 16, 256, 1024 (`SaferVectorEnv` via ``gym.make_vec(...,
+  vectorization_mode="vector_entry_point")``, pre-sampled random actions, autoresets
+  included), and the RSS increase of making and stepping one with N = 4096;
+- the estimator's cost per decision interval (50 samples folded + one solve, one body) in
+  compiled code, and through the Python API (`EstimatorBatch.update` + ``solve``, B = 1);
+- a plain reference of the same step (`ReferenceEnv`: scipy ``solve_ivp`` RK45 and a numpy
+  estimator) and the single env's speed-up over it;
+- the compiled floor: `episodes._step_body` for one body in a numba loop, one thread, no
+  Python per step;
+- the share of a short PPO run (the default training config) spent inside the env.
+
+Diagnostics beside them: per-layer profiles (the engine's kernel timed apart from the Python
+around it), the N = 16 vector env with the serial kernel forced and, under numba's OpenMP
+layer, N = 16 and 256 in a fresh process with ``OMP_WAIT_POLICY=PASSIVE``.
+
+Throughputs are the best of several repeats (the machine has 2 cores and often runs a
+training job besides; the best repeat is the least disturbed one); each repeat's value is in
+the JSON. Targets (from the issue) are checked and reported PASS/MISS, with a breakdown of
+where the time goes.
+
+The parts live where their dependencies allow: `massprops_env.bench.envs`,
+`massprops_env.bench.estimator` and `massprops_env.bench.reference` measure the env package
+alone, `agents.bench_ppo` the PPO run; this module runs them all, checks the targets and
+prints the report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import operator
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from agents.bench_ppo import bench_ppo
+from massprops_env.arguments import check_output_file
+from massprops_env.bench.envs import (
+    MEMORY_ENVS,
+    VECTOR_SIZES,
+    bench_floor,
+    bench_memory,
+    bench_single,
+    bench_vector,
+    bench_vector_passive_wait,
+    bench_vector_serial,
+)
+from massprops_env.bench.estimator import bench_estimator
+from massprops_env.bench.reference import REFERENCE_ATOL, REFERENCE_RTOL, bench_reference
+from massprops_env.bench.timing import ENV_ID, FULL, MIB, QUICK, machine_info
+from massprops_env.config import EnvConfig
+
+_OPS = {">=": operator.ge, "<=": operator.le, "<": operator.lt}
+
+
+@dataclass(frozen=True)
+class Target:
+    """A target of the issue: ``value <op> bound``."""
+
+    key: str
+    label: str
+    op: str  # ">=", "<=" or "<"
+    bound: float
+    unit: str = ""
+
+    def met(self, value: float) -> bool:
+        return _OPS[self.op](value, self.bound)
+
+
+TARGETS = (
+    Target("single_over_reference", "single env / reference", ">=", 30.0, "x"),
+    Target("vector_1024_over_floor", "vector env N=1024 / compiled floor", ">=", 0.5),
+    Target("vector_256_over_single", "vector env N=256 / single env", ">=", 5.0, "x"),
+    Target("vector_env_4096_memory_mib", "vector env N=4096 RSS increase", "<", 1024.0, "MiB"),
+    Target("ppo_env_time_fraction", "PPO: share of wall time in the env", "<=", 0.15),
+    Target("wall_time_s", "whole bench wall time (default sizes)", "<", 120.0, "s"),
+)
+
+
+@dataclass
+class _Progress:
+    quiet: bool = False
+    start: float = field(default_factory=time.perf_counter)
+
+    def __call__(self, what: str) -> None:
+        if not self.quiet:
+            print(f"[{time.perf_counter() - self.start:6.1f} s] {what}", file=sys.stderr)
+
+
+def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=False) -> dict:
+    """Run every measurement; returns the results (what ``--json`` writes)."""
+    sizes = QUICK if quick else FULL
+    progress = _Progress(quiet)
+    load_start = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    progress("warming up (numba caches)")
+    for n in (1, 16):
+        bench_vector(n, 2, QUICK, seed, profile=False)
+    progress(f"memory of a {MEMORY_ENVS}-env vector env")
+    memory = bench_memory(sizes, seed)
+    progress("single env")
+    single = bench_single(sizes, seed)
+    vector = {}
+    for n in VECTOR_SIZES:
+        progress(f"vector env, N = {n}")
+        vector[n] = bench_vector(n, sizes.vector_steps[n], sizes, seed, profile=n >= 16)
+    progress("vector env, N = 16, serial kernel")
+    serial_16 = bench_vector_serial(16, sizes.vector_steps[16], sizes, seed)
+    passive = None
+    if machine_info()["numba_threading_layer"] == "omp":
+        progress("vector env, N = 16 and 256, OMP_WAIT_POLICY=PASSIVE (subprocess)")
+        passive = bench_vector_passive_wait(sizes, seed)
+    progress("reference (scipy RK45 + numpy estimator)")
+    reference = bench_reference(sizes, seed)
+    progress("compiled floor")
+    floor = bench_floor(sizes, seed)
+    progress("estimator update")
+    estimator = bench_estimator(sizes, seed)
+    machine = machine_info()  # after the parallel kernels ran (threading layer known)
+    ppo = None
+    if not skip_ppo:
+        progress("PPO (default training config)")
+        ppo = bench_ppo(sizes)
+    rates = {n: v["env_steps_per_s"] for n, v in vector.items()}
+    results: dict[str, Any] = {
+        "single_steps_per_s": single["steps_per_s"],
+        "vector_env_steps_per_s": {str(n): r for n, r in rates.items()},
+        "reference_steps_per_s": reference["steps_per_s"],
+        "single_over_reference": single["steps_per_s"] / reference["steps_per_s"],
+        "compiled_floor_steps_per_s": floor["steps_per_s"],
+        "estimator_update_us": estimator["update_us"],
+        "estimator_update_python_us": estimator["python_update_us"],
+        "estimator_fold_us": estimator["fold_us"],
+        "rk4_interval_us": estimator["rk4_interval_us"],
+        "ppo_env_time_fraction": None if ppo is None else ppo["env_time_fraction"],
+        "ppo_steps_per_s": None if ppo is None else ppo["steps_per_s"],
+        "vector_env_4096_memory_mib": memory["increase_mib"],
+        "vector_1024_over_floor": rates[1024] / floor["steps_per_s"],
+        "vector_256_over_single": rates[256] / single["steps_per_s"],
+        "vector_env_16_serial_kernel_steps_per_s": serial_16,
+        "vector_env_omp_passive_steps_per_s": passive,
+        "reference_vs_core": {
+            "triple_spin_up_relative_difference": reference["triple_spin_up_relative_difference"],
+            "triple_spin_up_eps_percent": reference["triple_spin_up_eps_percent"],
+            "rtol": REFERENCE_RTOL,
+            "atol": REFERENCE_ATOL,
+        },
+        "details": {
+            "single": single,
+            "vector": {str(n): v for n, v in vector.items()},
+            "reference": {k: reference[k] for k in ("steps_per_s", "repeats")},
+            "floor": floor,
+            "estimator": estimator,
+            "memory": memory,
+            "ppo": ppo,
+        },
+        "settings": {
+            "quick": quick,
+            "seed": seed,
+            "env_id": ENV_ID,
+            "timing": f"best of {sizes.repeats} repeats (compiled loops: {sizes.micro_repeats})",
+            "sizes": {
+                k: ({str(n): s for n, s in v.items()} if isinstance(v, dict) else v)
+                for k, v in vars(sizes).items()
+            },
+        },
+        "machine": machine,
+    }
+    wall = time.perf_counter() - progress.start
+    results["wall_time_s"] = wall
+    load_end = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    results["machine"]["load_average_1min"] = {"start": load_start, "end": load_end}
+    results["targets"] = {
+        t.key: {
+            "value": results[t.key],
+            "target": f"{t.op} {t.bound:g}",
+            "met": None if results[t.key] is None else t.met(results[t.key]),
+            "applies": not (t.key == "wall_time_s" and quick),
+        }
+        for t in TARGETS
+    }
+    return results
+
+
+# ----------------------------------------------------------------------------------------------
+# Report
+# ----------------------------------------------------------------------------------------------
+
+
+def _diagnosis(results: dict[str, Any]) -> list[str]:
+    """One or two lines per missed target, from the profiles."""
+    d, targets = results["details"], results["targets"]
+    single = d["single"]["profile_us_per_step"]
+    single_us = sum(single.values())
+    kernel_us = next(v for k, v in single.items() if k.startswith("compiled kernel"))
+    cores = results["machine"]["cpu_count"] or 1
+    lines = []
+
+    def missed(key: str) -> bool:
+        return targets[key]["applies"] and targets[key]["met"] is False
+
+    if missed("single_over_reference") or missed("vector_256_over_single"):
+        python = single_us - kernel_us - single[next(k for k in single if k.startswith("resets"))]
+        lines.append(
+            f"  - a single-env step is {single_us:.0f} us: the compiled kernel {kernel_us:.0f} us "
+            f"({100 * kernel_us / single_us:.0f} %; in it the estimator update "
+            f"{results['estimator_update_us']:.0f} us, of which building and folding the 50 rows "
+            f"{results['estimator_fold_us']:.0f} us), the Python around it {python:.0f} us "
+            f"({100 * python / single_us:.0f} %, mostly building the info dict)."
+        )
+    if missed("single_over_reference"):
+        need = 1e6 / (30 * results["reference_steps_per_s"])
+        lines.append(f"  - 30x the reference needs a single step of at most {need:.0f} us.")
+    if missed("vector_256_over_single"):
+        bound = cores * single_us / kernel_us
+        per_env = 1e6 / results["vector_env_steps_per_s"]["256"]
+        floor_us = 1e6 / results["compiled_floor_steps_per_s"]
+        lines.append(
+            f"  - vector/single is at most cores x (single step / kernel) = {cores} x "
+            f"{single_us:.0f}/{kernel_us:.0f} = {bound:.1f}: the vector env removes the Python "
+            "share, the kernel's cost stays. At N=256 an env-step costs "
+            f"{per_env:.0f} us against the 1-thread floor's {floor_us:.0f} us: the threads gave "
+            f"a {floor_us / per_env:.2f}x speed-up over one core (the other core is busy, see "
+            "the load average)."
+        )
+    if missed("vector_1024_over_floor"):
+        lines.append(
+            "  - N=1024 per env-step is mostly the parallel kernel (see its profile): the "
+            "second core is busy with other work (see the load average)."
+        )
+    if missed("vector_env_4096_memory_mib"):
+        noise = MEMORY_ENVS * EnvConfig().max_episode_steps * EnvConfig().samples_per_step * 24
+        lines.append(
+            f"  - the per-episode gyro noise drawn at reset alone is {noise / MIB:.0f} MiB."
+        )
+    if missed("ppo_env_time_fraction") and d["ppo"] is not None:
+        ppo = d["ppo"]
+        per_step = 1e6 * ppo["env_time_fraction"] * ppo["wall_s"] / ppo["timesteps"]
+        lines.append(
+            f"  - PPO's env time is {per_step:.0f} us per env-step ({ppo['n_envs']} envs on "
+            f"{ppo['env_threads']} thread(s)); the 1-thread floor is "
+            f"{1e6 / results['compiled_floor_steps_per_s']:.0f} us, so the compiled step "
+            "itself is most of it (split in the PPO profile above)."
+        )
+    if missed("wall_time_s"):
+        lines.append("  - the whole run took longer than 2 minutes (see the load average).")
+    return lines
+
+
+def _number(value: float | None, unit: str = "") -> str:
+    if value is None:
+        return "skipped"
+    if abs(value) >= 1000:
+        text = f"{value:,.0f}"
+    elif abs(value) >= 10:
+        text = f"{value:.1f}"
+    else:
+        text = f"{value:.3g}"
+    return f"{text} {unit}".rstrip()
+
+
+def format_report(results: dict[str, Any]) -> str:
+    """The printed table: measurements, targets, PASS/MISS, the machine and the profiles."""
+    r, m, s, d = results, results["machine"], results["settings"], results["details"]
+    versions = ", ".join(f"{k} {v}" for k, v in m["versions"].items())
+    load = m["load_average_1min"]
+    lines = [
+        f"massprops bench ({'quick, reduced sizes' if s['quick'] else 'default sizes'}; "
+        f"{s['env_id']}, default config)",
+        f"timing: {s['timing']}; random actions sampled before the timed loops",
+        f"machine: {m['cpu_model'] or m['processor']}, {m['uname']}, {m['cpu_count']} CPUs, "
+        f"numba threading layer {m['numba_threading_layer']} with {m['numba_threads']} threads",
+        f"         Python {m['python']}; {versions}",
+        f"         1-min load average {load['start']:.2f} at start, {load['end']:.2f} at end "
+        "(other work on the machine slows every number)",
+        "",
+    ]
+    ref = r["reference_vs_core"]
+    rows = [("single env steps/s (gym.make + wrappers, resets)", _number(r["single_steps_per_s"]))]
+    rows += [
+        (f"vector env N={n} env-steps/s (autoresets)", _number(rate))
+        for n, rate in r["vector_env_steps_per_s"].items()
+    ]
+    rows += [
+        (
+            "vector env N=16 env-steps/s, serial kernel forced",
+            _number(r["vector_env_16_serial_kernel_steps_per_s"]),
+        ),
+        *(
+            (f"vector env N={n} env-steps/s, OMP_WAIT_POLICY=PASSIVE", _number(rate))
+            for n, rate in (r["vector_env_omp_passive_steps_per_s"] or {}).items()
+        ),
+        (
+            f"reference steps/s (RK45 rtol {ref['rtol']:g} atol {ref['atol']:g}, numpy LSE)",
+            _number(r["reference_steps_per_s"]),
+        ),
+        (
+            "reference vs core estimate, noise-free triple spin-up",
+            f"{ref['triple_spin_up_relative_difference']:.1e} rel",
+        ),
+        (
+            "compiled floor steps/s (_step_body, numba, 1 thread)",
+            _number(r["compiled_floor_steps_per_s"]),
+        ),
+        (
+            "estimator update: 50 samples + solve (compiled)",
+            _number(r["estimator_update_us"], "us"),
+        ),
+        (
+            "estimator update: 50 samples + solve (Python API, B=1)",
+            _number(r["estimator_update_python_us"], "us"),
+        ),
+        ("PPO steps/s (default training config, short run)", _number(r["ppo_steps_per_s"])),
+    ]
+    rows = [(label, value, "") for label, value in rows]
+    targets = r["targets"]
+    for t in TARGETS:
+        info = targets[t.key]
+        if not info["applies"]:
+            status = "n/a (quick)"
+        elif info["met"] is None:
+            status = "skipped"
+        else:
+            status = "PASS" if info["met"] else "MISS"
+        goal = f"{t.op} {t.bound:g} {t.unit}".rstrip()
+        rows.append((t.label, _number(info["value"], t.unit), f"{goal:<14}{status}"))
+    width = max(len(row[0]) for row in rows) + 2
+    lines.append(f"{'measurement':<{width}}{'value':>13}   target")
+    lines += [f"{label:<{width}}{value:>13}   {target}".rstrip() for label, value, target in rows]
+    missed = [
+        t.label for t in TARGETS if targets[t.key]["applies"] and targets[t.key]["met"] is False
+    ]
+    lines.append("")
+    lines.append(
+        f"MISSED {len(missed)} target(s): {'; '.join(missed)}" if missed else "All targets met."
+    )
+    lines += ["", "Where the time goes (profiles: one run each with the layers timed, noisier)"]
+
+    def section(title: str, parts: dict[str, float], unit: str) -> None:
+        total = sum(parts.values())
+        lines.append(f"  {title}: {total:.1f} {unit}")
+        lines.extend(
+            f"    {value:9.2f} {unit}  {100 * value / total:5.1f} %  {name}"
+            for name, value in parts.items()
+        )
+
+    section("single env, per step", d["single"]["profile_us_per_step"], "us")
+    for n, v in d["vector"].items():
+        if "profile_us_per_env_step" in v:
+            section(f"vector env N={n}, per env-step", v["profile_us_per_env_step"], "us")
+    floor_us = 1e6 / r["compiled_floor_steps_per_s"]
+    fold, update, rk4 = r["estimator_fold_us"], r["estimator_update_us"], r["rk4_interval_us"]
+    section(
+        "compiled floor, per step (parts timed in their own compiled loops)",
+        {
+            "estimator: 50 rows built and folded (block Householder)": fold,
+            "estimator: solve (SVD, SDs)": update - fold,
+            "dynamics: 50 samples of RK4": rk4,
+            "rest (jet select, gyro, reward, observation)": max(floor_us - update - rk4, 0.0),
+        },
+        "us",
+    )
+    ppo = d["ppo"]
+    if ppo is not None:
+        rollouts = ppo["timesteps"] // (ppo["n_envs"] * ppo["n_steps"])
+        lines.append(
+            f"  PPO, one run (not repeated): {ppo['timesteps']} steps = {ppo['n_envs']} envs x "
+            f"{ppo['n_steps']} steps x {rollouts} rollouts in {ppo['wall_s']:.1f} s; torch "
+            f"threads {ppo['torch_threads']}, env threads {ppo['env_threads']}"
+        )
+        lines.extend(f"    {100 * v:5.1f} %  {k}" for k, v in ppo["profile_share"].items())
+    if missed:
+        lines += ["", "Why the missed targets are missed", *_diagnosis(r)]
+    lines.append(f"\nwall time {r['wall_time_s']:.1f} s")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# Command line
+# ----------------------------------------------------------------------------------------------
+
+
+def _parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description=(
+            "Measure the single env, the native vector env (N = 1, 16, 256, 1024, and the "
+            f"memory of N = {MEMORY_ENVS}), the estimator update, a plain scipy/numpy "
+            "reference, the compiled floor and the env's share of a short PPO run; print a "
+            "table with the targets (PASS/MISS) and where the time goes."
+        ),
+    )
+    parser.add_argument("--json", type=Path, metavar="PATH", help="also write the results as JSON")
+    parser.add_argument(
+        "--quick", action="store_true", help="tiny sizes (seconds; for tests, not for figures)"
+    )
+    parser.add_argument("--skip-ppo", action="store_true", help="leave out the PPO measurement")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of actions and plants (default 0)"
+    )
+    parser.add_argument(
+        "--strict", action="store_true", help="exit with status 1 if a target is missed"
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None, prog: str = "massprops bench") -> int:
+    """Run the benchmark and print the report.
+
+    Returns:
+        the exit code: 0; 1 if writing the JSON fails or, with ``--strict``, a target is
+        missed (bad arguments exit with 2).
+    """
+    parser = _parser(prog)
+    args = parser.parse_args(argv)
+    # Check the output location before the run, so that a bad path costs no time.
+    check_output_file(parser, args.json, "--json")
+    results = run_bench(quick=args.quick, skip_ppo=args.skip_ppo, seed=args.seed)
+    print(format_report(results))
+    if args.json is not None:
+        try:
+            args.json.write_text(json.dumps(results, indent=2, allow_nan=False) + "\n")
+        except OSError as error:
+            print(f"{prog}: error: {error}", file=sys.stderr)
+            return 1
+        print(f"wrote {args.json}")
+    missed = any(t["applies"] and t["met"] is False for t in results["targets"].values())
+    return 1 if args.strict and missed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

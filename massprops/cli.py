@@ -1,0 +1,47 @@
+"""The ``massprops`` command: one entry point, one subcommand per job.
+
+The application layer: it may reach both packages (``massprops_env`` and ``agents``), and
+neither of them imports it.
+
+Each subcommand lives in its own module with a ``main(argv)`` and is also reachable as
+``python -m <module>``; modules are imported only when their subcommand runs, so ``--help``
+stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMANDS = {
+    "reproduce": ("massprops_env.reproduce", "reproduce the paper's cases 1-4 and 7 (Tables 3-5)"),
+    "bench": ("massprops.bench", "measure env, vector-env and estimator speed"),
+    "train": ("agents.train", "train a PPO excitation policy from a YAML config"),
+    "evaluate": ("agents.evaluate", "compare policies on the same held-out plants and noise"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(
+        prog="massprops",
+        description="SAFER mass-property estimation as a learning problem.",
+        epilog="Run 'massprops SUBCOMMAND --help' for a subcommand's options.",
+    )
+    parser.add_argument(
+        "subcommand",
+        choices=sorted(SUBCOMMANDS),
+        metavar="SUBCOMMAND",
+        help="; ".join(f"{name}: {text}" for name, (_, text) in SUBCOMMANDS.items()),
+    )
+    if not argv or argv[0] in ("-h", "--help"):
+        parser.print_help()
+        return 0 if argv else 2
+    args = parser.parse_args(argv[:1])
+    module = importlib.import_module(SUBCOMMANDS[args.subcommand][0])
+    return int(module.main(argv[1:], prog=f"massprops {args.subcommand}") or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,168 @@
+"""The estimator's cost per decision interval: one interval's gyro samples folded and the
+estimate solved, for one body, in compiled loops and through the Python API; the interval's
+RK4 beside it."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from massprops_env.bench.timing import Sizes, best_rate
+from massprops_env.config import EnvConfig
+from massprops_env.core.dynamics import rk4_sample
+from massprops_env.core.estimator import (
+    _CHI_COEFFS,
+    _CHI_EXPONENTS,
+    COND_CAP,
+    EstimatorBatch,
+    EstimatorSpec,
+    _update_body,
+    solve_body,
+)
+from massprops_env.core.maneuvers import MANEUVERS
+from massprops_env.core.simulate import simulate_maneuver
+
+
+@njit(cache=True)
+def _estimator_loop(
+    measured, moment, force, start, intervals, solve, dt, free_idx, known_idx, known_val,
+    chi_exp, chi_coef, t_red, rank_tol, trust, w_prev, lin, g_prev, q, r_aug, corr, n_rows,
+    theta, sd, sv, status,
+):  # fmt: skip
+    """``intervals`` estimator updates: each folds one interval's K samples and (if ``solve``)
+    solves.
+
+    ``measured`` (I, K, 3) are the gyro samples of an I-interval episode that starts at rates
+    ``start``, ``moment``/``force`` (I, 3) held over each interval; the state restarts with
+    every episode. Returns the sum of cond(Phi) (or of R[0, 0]), so no work is optimized away.
+    """
+    k_samples = measured.shape[1]
+    moments, forces = np.empty((k_samples, 3)), np.empty((k_samples, 3))
+    window = np.ones(k_samples, dtype=np.bool_)
+    history = np.empty((0, r_aug.shape[0], r_aug.shape[1]))
+    total = 0.0
+    for r in range(intervals):
+        i = r % measured.shape[0]
+        if i == 0:
+            w_prev[:] = start
+            lin[:] = 0.0
+            g_prev[:, :] = 0.0
+            q[:, :] = 0.0
+            r_aug[:, :] = 0.0
+            n_rows[0] = 0
+        for k in range(measured.shape[1]):
+            moments[k] = moment[i]
+            forces[k] = force[i]
+        _update_body(
+            measured[i], moments, forces, window, dt, False, free_idx, known_idx, known_val,
+            0.0, False, chi_exp, chi_coef, w_prev, lin, g_prev, q, r_aug, corr, n_rows, history,
+        )  # fmt: skip
+        if solve:
+            total += solve_body(
+                r_aug, n_rows[0], corr, t_red, False, rank_tol, trust, COND_CAP, theta, sd, sv,
+                status,
+            )  # fmt: skip
+        else:
+            total += r_aug[0, 0]
+    return total
+
+
+def _estimator_args(measured, start, moment, intervals: int, solve: bool, dt: float) -> tuple:
+    """`_estimator_loop`'s arguments with a fresh inertia-only, plain-LSE state."""
+    spec = EstimatorSpec()
+    p = len(spec.free_idx)
+    return (
+        measured, moment, np.zeros_like(moment), start, intervals, solve, dt, spec.free_idx,
+        spec.known_idx, np.zeros(0), _CHI_EXPONENTS, _CHI_COEFFS, np.eye(p + 1, 7),
+        spec.rank_tol, spec.trust_threshold, np.zeros(3), np.zeros(1), np.zeros((1, 3)),
+        np.zeros((1, 1)), np.zeros((p + 1, p + 1)), np.zeros((7, 7)),
+        np.zeros(1, dtype=np.int64), np.zeros(p), np.zeros(p), np.zeros(p), np.zeros(2),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _rk4_loop(intervals, moment, inertia, inertia_inv, dt, n_substeps, samples):
+    """The dynamics part of ``intervals`` steps: ``samples`` RK4 samples each (rates restart
+    from rest with every episode of ``moment`` (I, 3)). Returns a checksum."""
+    w, out = np.zeros(3), np.zeros(3)
+    total = 0.0
+    for r in range(intervals):
+        i = r % moment.shape[0]
+        if i == 0:
+            w[:] = 0.0
+        for _ in range(samples):
+            rk4_sample(w, inertia, inertia_inv, moment[i], dt, n_substeps, out)
+            w[0], w[1], w[2] = out[0], out[1], out[2]
+        total += w[0]
+    return total
+
+
+def _triple_record(seed: int | None, config: EnvConfig):
+    """A triple spin-up on the nominal plant (noise-free if ``seed`` is None) as
+    (measured (I, K, 3), start (3,), moment about the c.m. (I, 3)): what the estimator
+    measurements fold."""
+    model = config.episode_params().model
+    rngs = None if seed is None else [np.random.default_rng(seed)]
+    record = simulate_maneuver(MANEUVERS["triple"], model.nominal, rngs, model)
+    k = config.samples_per_step
+    measured = record.measured[0, 1:].reshape(-1, k, 3)
+    moment = record.moment_cm[0].reshape(-1, k, 3)[:, 0].copy()
+    return np.ascontiguousarray(measured), record.measured[0, 0].copy(), moment
+
+
+def bench_estimator(sizes: Sizes, seed: int) -> dict[str, Any]:
+    """µs per estimator update (one interval's samples folded + solve, one body), compiled
+    and through the Python API; also the fold alone and the interval's RK4, compiled."""
+    config = EnvConfig()
+    measured, start, moment = _triple_record(seed, config)
+    model = config.episode_params().model
+    dt = model.gyro.dt
+
+    def compiled(intervals: int, solve: bool):
+        args = _estimator_args(measured, start, moment, intervals, solve, dt)
+        begin = time.perf_counter()
+        _estimator_loop(*args)
+        return intervals, time.perf_counter() - begin
+
+    def dynamics(intervals: int):
+        nominal = model.nominal.inertia
+        args = (intervals, moment, nominal, np.linalg.inv(nominal), dt, config.n_substeps)
+        begin = time.perf_counter()
+        _rk4_loop(*args, config.samples_per_step)
+        return intervals, time.perf_counter() - begin
+
+    compiled(2, True)  # compile / load the caches
+    compiled(2, False)
+    dynamics(2)
+    n, repeats = sizes.estimator_intervals, sizes.micro_repeats
+    best, rates = best_rate(lambda: compiled(n, True), repeats)
+    fold, _ = best_rate(lambda: compiled(n, False), repeats)
+    rk4, _ = best_rate(lambda: dynamics(n), repeats)
+
+    def python_api():
+        n = sizes.python_estimator_intervals
+        k = measured.shape[1]
+        moments = np.repeat(moment[:, None, :], k, axis=1)
+        estimator = EstimatorBatch(EstimatorSpec(), 1, dt, start[None])
+        begin = time.perf_counter()
+        for r in range(n):
+            i = r % measured.shape[0]
+            if i == 0:
+                estimator.reset(np.ones(1, dtype=bool), start[None])
+            estimator.update(measured[None, i], moments[None, i])
+            estimator.solve()
+        return n, time.perf_counter() - begin
+
+    python_api()  # warm-up: the first calls load the compiled kernels from numba's cache
+    python_best, python_rates = best_rate(python_api, sizes.repeats)
+    return {
+        "update_us": 1e6 / best,
+        "repeats_us": [1e6 / r for r in rates],
+        "fold_us": 1e6 / fold,
+        "rk4_interval_us": 1e6 / rk4,
+        "python_update_us": 1e6 / python_best,
+        "python_repeats_us": [1e6 / r for r in python_rates],
+    }
