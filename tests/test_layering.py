@@ -1,0 +1,122 @@
+"""The import rules: the env package stands alone, the core below the Gymnasium layer, no
+import circles, and ``import massprops_env`` stays light.
+
+The graph is read from the source (every ``import`` statement, at module level or inside a
+function), so a lazy import counts as much as a top-level one.
+"""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("massprops_env", "agents", "massprops")
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _project_modules() -> dict[str, Path]:
+    return {
+        _module_name(path): path
+        for package in PACKAGES
+        for path in sorted((ROOT / package).rglob("*.py"))
+    }
+
+
+MODULES = _project_modules()
+
+
+def _imports(path: Path) -> set[str]:
+    """Every module ``path`` imports (project modules resolved to the module itself)."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            for alias in node.names:
+                submodule = f"{node.module}.{alias.name}"
+                found.add(submodule if submodule in MODULES else node.module)
+    return found
+
+
+GRAPH = {name: {m for m in _imports(path) if m in MODULES} for name, path in MODULES.items()}
+EXTERNAL = {name: _imports(path) for name, path in MODULES.items()}
+
+
+def test_the_scan_sees_the_project():
+    assert {"massprops_env.core.episodes", "agents.train", "massprops.cli"} <= set(MODULES)
+    assert "massprops_env.core.estimator" in GRAPH["massprops_env.core.episodes"]
+    assert "agents.evaluate" in GRAPH["agents.train"]  # a function-level import
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if m.startswith("massprops_env")))
+def test_no_module_of_the_env_package_imports_agents_or_the_command_line(name):
+    above = sorted(m for m in EXTERNAL[name] if m.split(".")[0] in ("agents", "massprops"))
+    assert not above, f"{name} imports {above}"
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if m.startswith("agents")))
+def test_agents_do_not_import_the_command_line(name):
+    above = sorted(m for m in EXTERNAL[name] if m.split(".")[0] == "massprops")
+    assert not above, f"{name} imports {above}"
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if m.startswith("massprops_env.core")))
+def test_the_core_imports_only_the_core_and_numerical_libraries(name):
+    project = {m for m in EXTERNAL[name] if m.split(".")[0] in PACKAGES}
+    outside_core = sorted(m for m in project if not m.startswith("massprops_env.core"))
+    assert not outside_core, f"{name} imports {outside_core}"
+    libraries = {m.split(".")[0] for m in EXTERNAL[name]} - set(PACKAGES)
+    assert not libraries & {"gymnasium", "stable_baselines3", "torch", "yaml", "matplotlib"}
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}  # 1: on the DFS stack, 2: done
+    stack: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                return [*stack[stack.index(nxt) :], nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (found := visit(node)):
+            return found
+    return None
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_no_import_circles():
+    assert _cycle(GRAPH) is None, " -> ".join(_cycle(GRAPH))
+
+
+def test_importing_the_env_package_loads_no_torch_sb3_or_numerical_core():
+    code = (
+        "import sys, massprops_env; "
+        "print(','.join(m for m in ('torch', 'stable_baselines3', 'numba', 'agents', 'massprops')"
+        " if m in sys.modules))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == ""
