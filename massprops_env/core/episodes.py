@@ -5,7 +5,9 @@ budget lookup, RK4 over each gyro sample with the jets held (`dynamics.rk4_sampl
 gyro, the estimator's rows built (`estimator.sample_row`), folded in one block
 (`estimator.householder_fold`) and solved (`estimator.solve_body`), the reward and the
 observation. The single env is this engine with B = 1 and the vector env the same engine
-with B = N, so their numbers cannot drift apart.
+with B = N, so their numbers cannot drift apart. The engine takes its numbers from
+`EpisodeParams` (SI units), not from the Gymnasium layer's `EnvConfig`, which converts to it
+with ``EnvConfig.episode_params()``.
 
 Reward (see the env's docstring): with c = log10 cond(Phi) capped at ``log10_cond_cap`` and
 e = log10 eps clipped to [floor, cap] (both at their caps while Phi is rank-deficient),
