@@ -2,7 +2,8 @@
 
 Every env kwarg is a field of `EnvConfig`; `gym.make(id, **kwargs)` and the YAML files in
 ``configs/`` go through the same validation, so an unknown key or a bad value raises a
-ValueError naming the field.
+ValueError naming the field. ``EnvConfig.episode_params()`` hands the core its own
+parameters (SI units).
 """
 
 from __future__ import annotations
