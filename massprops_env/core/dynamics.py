@@ -32,6 +32,34 @@ def _rates_dot(w0, w1, w2, inertia, inertia_inv, m0, m1, m2):
     )
 
 
+@njit(cache=True, inline="always")
+def _rk4_substep(w0, w1, w2, inertia, inertia_inv, m0, m1, m2, h):
+    """One classical RK4 step of length h (s) under a constant moment.
+
+    Returns the new rates and the four stages as (rates, rates' derivative) pairs, which the
+    sensitivities are integrated at (`rk4_sensitivity_sample`).
+    """
+    a0, a1, a2 = _rates_dot(w0, w1, w2, inertia, inertia_inv, m0, m1, m2)
+    x0, x1, x2 = w0 + 0.5 * h * a0, w1 + 0.5 * h * a1, w2 + 0.5 * h * a2
+    b0, b1, b2 = _rates_dot(x0, x1, x2, inertia, inertia_inv, m0, m1, m2)
+    y0, y1, y2 = w0 + 0.5 * h * b0, w1 + 0.5 * h * b1, w2 + 0.5 * h * b2
+    c0, c1, c2 = _rates_dot(y0, y1, y2, inertia, inertia_inv, m0, m1, m2)
+    z0, z1, z2 = w0 + h * c0, w1 + h * c1, w2 + h * c2
+    d0, d1, d2 = _rates_dot(z0, z1, z2, inertia, inertia_inv, m0, m1, m2)
+    new = (
+        w0 + h / 6.0 * (a0 + 2.0 * b0 + 2.0 * c0 + d0),
+        w1 + h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+        w2 + h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
+    )
+    stages = (
+        (w0, w1, w2, a0, a1, a2),
+        (x0, x1, x2, b0, b1, b2),
+        (y0, y1, y2, c0, c1, c2),
+        (z0, z1, z2, d0, d1, d2),
+    )
+    return new, stages
+
+
 @njit(cache=True)
 def rk4_sample(w, inertia, inertia_inv, moment, dt, n_substeps, out):
     """Advance rates ``w`` (3,) over one sample interval ``dt`` (s) under a constant ``moment``.
@@ -42,34 +70,180 @@ def rk4_sample(w, inertia, inertia_inv, moment, dt, n_substeps, out):
     w0, w1, w2 = w[0], w[1], w[2]
     m0, m1, m2 = moment[0], moment[1], moment[2]
     for _ in range(n_substeps):
-        a0, a1, a2 = _rates_dot(w0, w1, w2, inertia, inertia_inv, m0, m1, m2)
-        b0, b1, b2 = _rates_dot(
-            w0 + 0.5 * h * a0,
-            w1 + 0.5 * h * a1,
-            w2 + 0.5 * h * a2,
-            inertia,
-            inertia_inv,
-            m0,
-            m1,
-            m2,
-        )
-        c0, c1, c2 = _rates_dot(
-            w0 + 0.5 * h * b0,
-            w1 + 0.5 * h * b1,
-            w2 + 0.5 * h * b2,
-            inertia,
-            inertia_inv,
-            m0,
-            m1,
-            m2,
-        )
-        d0, d1, d2 = _rates_dot(
-            w0 + h * c0, w1 + h * c1, w2 + h * c2, inertia, inertia_inv, m0, m1, m2
-        )
-        w0 += h / 6.0 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
-        w1 += h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-        w2 += h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        (w0, w1, w2), _stages = _rk4_substep(w0, w1, w2, inertia, inertia_inv, m0, m1, m2, h)
     out[0], out[1], out[2] = w0, w1, w2
+
+
+# ----------------------------------------------------------------------------------------------
+# Sensitivities: dw/dtheta by the variational equations, RK4 at the rates' own stages
+# ----------------------------------------------------------------------------------------------
+# A sensitivity block S = dw/dtheta is (3, n) with its columns in this order: the six inertia
+# entries [I11 I22 I33 I12 I13 I23]; the c.m. [Rx Ry Rz] if ``n_com`` = 3; a constant
+# disturbance torque if ``n_torque`` = 3; then any further columns with no forcing term (the
+# sensitivities to the initial rates, which start as the identity). n is a multiple of 3.
+#
+# With f(w, theta) = I^-1 (M - w x I w) the variational equations are S' = A S + B,
+#     A s = I^-1 ((I w) x s - w x (I s))                          (df/dw)
+#     B_j = -I^-1 (E_j w' + w x E_j w)   for inertia entry j      (I = sum_j I_j E_j)
+#     B_k = -I^-1 (e_k x F)              for the c.m. R_k         (M = M_origin - R x F)
+#     B_k = I^-1 e_k                     for a torque component.
+# Integrated by RK4 at the stages of the rates' own RK4 step, they are the exact derivatives of
+# the RK4 rates (a Runge-Kutta method commutes with differentiation).
+
+
+@njit(cache=True, inline="always")
+def _stage_terms(w0, w1, w2, d0, d1, d2, inertia, inertia_inv, force, n_com, n_torque, st, work):
+    """Write stage ``st``'s terms of Z' = M I^-1 Z + b (Z = I S, see `_sensitivity_substep`):
+    M I^-1 into work[st, :, :3], with M = [I w]x - [w]x I (so A = I^-1 M), and the forcing b
+    (B = I^-1 b) into work[st, :, 3:]."""
+    h0 = inertia[0, 0] * w0 + inertia[0, 1] * w1 + inertia[0, 2] * w2
+    h1 = inertia[1, 0] * w0 + inertia[1, 1] * w1 + inertia[1, 2] * w2
+    h2 = inertia[2, 0] * w0 + inertia[2, 1] * w1 + inertia[2, 2] * w2
+    m00 = -(w1 * inertia[2, 0] - w2 * inertia[1, 0])
+    m01 = -h2 - (w1 * inertia[2, 1] - w2 * inertia[1, 1])
+    m02 = h1 - (w1 * inertia[2, 2] - w2 * inertia[1, 2])
+    m10 = h2 - (w2 * inertia[0, 0] - w0 * inertia[2, 0])
+    m11 = -(w2 * inertia[0, 1] - w0 * inertia[2, 1])
+    m12 = -h0 - (w2 * inertia[0, 2] - w0 * inertia[2, 2])
+    m20 = -h1 - (w0 * inertia[1, 0] - w1 * inertia[0, 0])
+    m21 = h0 - (w0 * inertia[1, 1] - w1 * inertia[0, 1])
+    m22 = -(w0 * inertia[1, 2] - w1 * inertia[0, 2])
+    for c in range(3):
+        j0, j1, j2 = inertia_inv[0, c], inertia_inv[1, c], inertia_inv[2, c]
+        work[st, 0, c] = m00 * j0 + m01 * j1 + m02 * j2
+        work[st, 1, c] = m10 * j0 + m11 * j1 + m12 * j2
+        work[st, 2, c] = m20 * j0 + m21 * j1 + m22 * j2
+    # -(E_j w' + w x E_j w), E_j the symmetric unit matrix of inertia entry j.
+    work[st, 0, 3], work[st, 1, 3], work[st, 2, 3] = -d0, -w2 * w0, w1 * w0
+    work[st, 0, 4], work[st, 1, 4], work[st, 2, 4] = w2 * w1, -d1, -w0 * w1
+    work[st, 0, 5], work[st, 1, 5], work[st, 2, 5] = -w1 * w2, w0 * w2, -d2
+    work[st, 0, 6] = w2 * w0 - d1
+    work[st, 1, 6] = -(d0 + w2 * w1)
+    work[st, 2, 6] = w1 * w1 - w0 * w0
+    work[st, 0, 7] = -(d2 + w1 * w0)
+    work[st, 1, 7] = w0 * w0 - w2 * w2
+    work[st, 2, 7] = w1 * w2 - d0
+    work[st, 0, 8] = w2 * w2 - w1 * w1
+    work[st, 1, 8] = w0 * w1 - d2
+    work[st, 2, 8] = -(d1 + w0 * w2)
+    col = 9
+    if n_com > 0:  # -(e_k x F)
+        work[st, 0, col], work[st, 1, col], work[st, 2, col] = 0.0, force[2], -force[1]
+        work[st, 0, col + 1], work[st, 1, col + 1] = -force[2], 0.0
+        work[st, 2, col + 1] = force[0]
+        work[st, 0, col + 2], work[st, 1, col + 2] = force[1], -force[0]
+        work[st, 2, col + 2] = 0.0
+        col += 3
+    for k in range(n_torque):
+        for r in range(3):
+            work[st, r, col + k] = 1.0 if r == k else 0.0
+    col += n_torque
+    for c in range(col, work.shape[2]):
+        for r in range(3):
+            work[st, r, c] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _sensitivity_substep(momentum, h, work):
+    """RK4 over one step h of Z' = M I^-1 Z + b, Z = I S (so S' = I^-1 (M S + b), the
+    variational equations), with the stages' M I^-1 and b in ``work`` (`_stage_terms`).
+
+    Integrating Z = I S instead of S saves one 3x3 product per column and stage (I is
+    constant; RK4 commutes with the linear change of variables). Columns are independent given
+    the stages, so each triple of columns runs all four stages in registers.
+    """
+    sixth = h / 6.0
+    for c in range(0, momentum.shape[1], 3):
+        p0, p1, p2 = momentum[0, c], momentum[1, c], momentum[2, c]
+        q0, q1, q2 = momentum[0, c + 1], momentum[1, c + 1], momentum[2, c + 1]
+        r0, r1, r2 = momentum[0, c + 2], momentum[1, c + 2], momentum[2, c + 2]
+        tp0, tp1, tp2, tq0, tq1, tq2, tr0, tr1, tr2 = p0, p1, p2, q0, q1, q2, r0, r1, r2
+        ap0 = ap1 = ap2 = aq0 = aq1 = aq2 = ar0 = ar1 = ar2 = 0.0
+        for st in range(4):
+            m00, m01, m02 = work[st, 0, 0], work[st, 0, 1], work[st, 0, 2]
+            m10, m11, m12 = work[st, 1, 0], work[st, 1, 1], work[st, 1, 2]
+            m20, m21, m22 = work[st, 2, 0], work[st, 2, 1], work[st, 2, 2]
+            f = 3 + c
+            kp0 = m00 * tp0 + m01 * tp1 + m02 * tp2 + work[st, 0, f]
+            kp1 = m10 * tp0 + m11 * tp1 + m12 * tp2 + work[st, 1, f]
+            kp2 = m20 * tp0 + m21 * tp1 + m22 * tp2 + work[st, 2, f]
+            kq0 = m00 * tq0 + m01 * tq1 + m02 * tq2 + work[st, 0, f + 1]
+            kq1 = m10 * tq0 + m11 * tq1 + m12 * tq2 + work[st, 1, f + 1]
+            kq2 = m20 * tq0 + m21 * tq1 + m22 * tq2 + work[st, 2, f + 1]
+            kr0 = m00 * tr0 + m01 * tr1 + m02 * tr2 + work[st, 0, f + 2]
+            kr1 = m10 * tr0 + m11 * tr1 + m12 * tr2 + work[st, 1, f + 2]
+            kr2 = m20 * tr0 + m21 * tr1 + m22 * tr2 + work[st, 2, f + 2]
+            weight = 2.0 if st == 1 or st == 2 else 1.0
+            ap0 += weight * kp0
+            ap1 += weight * kp1
+            ap2 += weight * kp2
+            aq0 += weight * kq0
+            aq1 += weight * kq1
+            aq2 += weight * kq2
+            ar0 += weight * kr0
+            ar1 += weight * kr1
+            ar2 += weight * kr2
+            step = h if st == 2 else 0.5 * h  # to the next stage: h/2, h/2, h
+            tp0, tp1, tp2 = p0 + step * kp0, p1 + step * kp1, p2 + step * kp2
+            tq0, tq1, tq2 = q0 + step * kq0, q1 + step * kq1, q2 + step * kq2
+            tr0, tr1, tr2 = r0 + step * kr0, r1 + step * kr1, r2 + step * kr2
+        momentum[0, c] = p0 + sixth * ap0
+        momentum[1, c] = p1 + sixth * ap1
+        momentum[2, c] = p2 + sixth * ap2
+        momentum[0, c + 1] = q0 + sixth * aq0
+        momentum[1, c + 1] = q1 + sixth * aq1
+        momentum[2, c + 1] = q2 + sixth * aq2
+        momentum[0, c + 2] = r0 + sixth * ar0
+        momentum[1, c + 2] = r1 + sixth * ar1
+        momentum[2, c + 2] = r2 + sixth * ar2
+
+
+SENSITIVITY_FASTMATH = {"contract"}
+"""The sensitivity RK4 lets the compiler fuse multiply-adds (about 1.7x faster here); its
+rates then agree with `rk4_sample`'s to rounding (about 1e-16 relative per step), not bit for
+bit. No NaN/inf assumptions are made."""
+
+
+@njit(cache=True, fastmath=SENSITIVITY_FASTMATH)
+def rk4_sensitivity_sample(
+    w, momentum, inertia, inertia_inv, moment, force, dt, n_substeps, n_com, n_torque, out,
+    sens, work,
+):  # fmt: skip
+    """`rk4_sample` for the rates and their sensitivities S = dw/dtheta together.
+
+    Advances ``w`` (3,) in place as `rk4_sample` would (also into ``out``; the same RK4,
+    with fused multiply-adds, see `SENSITIVITY_FASTMATH`) and the sensitivities by RK4 of the
+    variational equations at the same stages (see the section comment above). The state is
+    ``momentum`` = I S (3, n), advanced in place; ``sens`` (3, n) receives S = I^-1 Z at the
+    end. ``force`` is the jets' net force, N (it drives the c.m. columns); ``work`` is scratch
+    of shape (4, 3, n + 3).
+    """
+    h = dt / n_substeps
+    w0, w1, w2 = w[0], w[1], w[2]
+    m0, m1, m2 = moment[0], moment[1], moment[2]
+    for _ in range(n_substeps):
+        (n0, n1, n2), stages = _rk4_substep(w0, w1, w2, inertia, inertia_inv, m0, m1, m2, h)
+        # Unrolled: indexing the stages' tuple with a loop variable is slow in numba.
+        x0, x1, x2, d0, d1, d2 = stages[0]
+        _stage_terms(x0, x1, x2, d0, d1, d2, inertia, inertia_inv, force, n_com, n_torque, 0, work)
+        x0, x1, x2, d0, d1, d2 = stages[1]
+        _stage_terms(x0, x1, x2, d0, d1, d2, inertia, inertia_inv, force, n_com, n_torque, 1, work)
+        x0, x1, x2, d0, d1, d2 = stages[2]
+        _stage_terms(x0, x1, x2, d0, d1, d2, inertia, inertia_inv, force, n_com, n_torque, 2, work)
+        x0, x1, x2, d0, d1, d2 = stages[3]
+        _stage_terms(x0, x1, x2, d0, d1, d2, inertia, inertia_inv, force, n_com, n_torque, 3, work)
+        _sensitivity_substep(momentum, h, work)
+        w0, w1, w2 = n0, n1, n2
+    j00, j01, j02 = inertia_inv[0, 0], inertia_inv[0, 1], inertia_inv[0, 2]
+    j10, j11, j12 = inertia_inv[1, 0], inertia_inv[1, 1], inertia_inv[1, 2]
+    j20, j21, j22 = inertia_inv[2, 0], inertia_inv[2, 1], inertia_inv[2, 2]
+    for c in range(momentum.shape[1]):
+        z0, z1, z2 = momentum[0, c], momentum[1, c], momentum[2, c]
+        sens[0, c] = j00 * z0 + j01 * z1 + j02 * z2
+        sens[1, c] = j10 * z0 + j11 * z1 + j12 * z2
+        sens[2, c] = j20 * z0 + j21 * z1 + j22 * z2
+    out[0], out[1], out[2] = w0, w1, w2
+    w[0], w[1], w[2] = w0, w1, w2
 
 
 @njit(cache=True)
