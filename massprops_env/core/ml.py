@@ -1,0 +1,410 @@
+"""Output-error maximum likelihood: the mass properties that best explain the gyro data.
+
+With white Gaussian gyro noise of known SD, the maximum-likelihood estimate minimizes
+
+    J(theta) = sum_{k=first}^{last} |y_k - w(t_k; theta) - b|^2
+
+over the free parameters of an `information.OutputErrorModel` (the classic output-error
+method: NASA SIDPAC's ``oe.m``; Klein & Morelli, *Aircraft System Identification*, 2006).
+Levenberg–Marquardt with the sensitivities as the Jacobian: each iteration simulates the body
+and its sensitivities once (`information.output_error_pass`), solves the damped normal
+equations (J^T J + lambda diag J^T J) delta = J^T r by Cholesky and accepts the step if the
+cost falls (lambda / 10), else raises lambda (x 10). It stops when the undamped Gauss–Newton
+step is below `MLSettings.tolerance` in every parameter relative to its scale
+(`information.parameter_scale`): converged, at a stationary point of J.
+
+The cost is not convex over a whole maneuver (a wrong inertia puts the simulated tumble out of
+phase), so the fit runs on growing windows of the data (`MLSettings.windows`), each started
+from the last: a short window is nearly linear in theta, and each longer one starts close.
+A fit that fails (no stationary point within the iterations, or an inertia that is not
+positive definite) says so and returns its start, never NaN. The SDs are the Cramér–Rao
+bounds at the estimate, sqrt(diag (J^T J)^-1) x the gyro noise SD.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from massprops_env.core.estimator import EstimatorSpec, estimate_batch
+from massprops_env.core.information import (
+    GyroData,
+    OutputErrorModel,
+    bounds,
+    output_error_pass,
+    parameter_scale,
+)
+from massprops_env.core.safer import moment_about_com
+
+
+@dataclass(frozen=True)
+class MLSettings:
+    """How the maximum-likelihood fit iterates.
+
+    Attributes:
+        windows: the growing data windows, as fractions of the fitted samples (ascending,
+            the last 1.0).
+        max_iterations: Levenberg–Marquardt iterations per window at most.
+        tolerance: converged when the Gauss–Newton step of every parameter is below this
+            times its scale.
+        initial_damping: lambda at the start of each window.
+    """
+
+    windows: tuple[float, ...] = (0.25, 0.5, 1.0)
+    max_iterations: int = 30
+    tolerance: float = 1e-9
+    initial_damping: float = 1e-3
+
+    def __post_init__(self) -> None:
+        windows = tuple(float(w) for w in self.windows)
+        if not windows or windows[-1] != 1.0 or any(not 0 < w <= 1 for w in windows):
+            raise ValueError(f"windows must be fractions in (0, 1] ending in 1.0, got {windows}")
+        if any(b <= a for a, b in itertools.pairwise(windows)):
+            raise ValueError(f"windows must be ascending, got {windows}")
+        object.__setattr__(self, "windows", windows)
+        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
+            raise ValueError(
+                f"max_iterations must be a positive integer, got {self.max_iterations!r}"
+            )
+        if not (math.isfinite(self.tolerance) and 0 < self.tolerance < 1):
+            raise ValueError(f"tolerance must lie in (0, 1), got {self.tolerance!r}")
+        if not (math.isfinite(self.initial_damping) and self.initial_damping > 0):
+            raise ValueError(f"initial_damping must be positive, got {self.initial_damping!r}")
+
+
+@njit(cache=True)
+def _solve_damped(jtj, jtr, free, damping, step) -> bool:
+    """step[free] = (A + damping diag A)^-1 b over the free parameters (Cholesky); False if
+    the damped matrix is not positive definite."""
+    p = free.shape[0]
+    a = np.empty((p, p))
+    for i in range(p):
+        for j in range(p):
+            a[i, j] = jtj[free[i], free[j]]
+        a[i, i] += damping * jtj[free[i], free[i]]
+    for j in range(p):
+        d = a[j, j]
+        for k in range(j):
+            d -= a[j, k] * a[j, k]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, p):
+            acc = a[i, j]
+            for k in range(j):
+                acc -= a[i, k] * a[j, k]
+            a[i, j] = acc / d
+    x = np.empty(p)
+    for i in range(p):
+        acc = jtr[free[i]]
+        for k in range(i):
+            acc -= a[i, k] * x[k]
+        x[i] = acc / a[i, i]
+    for i in range(p - 1, -1, -1):
+        acc = x[i]
+        for k in range(i + 1, p):
+            acc -= a[k, i] * x[k]
+        x[i] = acc / a[i, i]
+    step[:] = 0.0
+    for i in range(p):
+        step[free[i]] = x[i]
+    return True
+
+
+@njit(cache=True)
+def _small(step, scale, free, tolerance) -> bool:
+    for i in range(free.shape[0]):
+        j = free[i]
+        if not abs(step[j]) <= tolerance * scale[j]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def fit_body(
+    theta, scale, free, measured, moment_origin, force, com, dt, n_substeps, n_com, n_torque,
+    has_w0, has_bias, first, lasts, max_iterations, tolerance, initial_damping, jtj, status,
+):  # fmt: skip
+    """Levenberg–Marquardt on one body; ``theta`` (n,) holds the start and receives the
+    estimate (the start again if the fit fails). ``lasts``: last sample of each window.
+
+    ``status`` (3,) receives [converged (0/1), iterations, final cost]; ``jtj`` (n, n) the
+    J^T J at the estimate (for the SDs).
+    """
+    n = theta.shape[0]
+    start = theta.copy()
+    jtr, trial_jtr = np.empty(n), np.empty(n)
+    trial_jtj = np.empty((n, n))
+    step, trial = np.empty(n), np.empty(n)
+    iterations = 0
+    converged = False
+    cost = np.inf
+    for window in range(lasts.shape[0]):
+        last = lasts[window]
+        final = window == lasts.shape[0] - 1
+        # Earlier windows only bring the start closer: a loose tolerance, and not converging
+        # there is no failure.
+        tol = tolerance if final else math.sqrt(tolerance)
+        converged = False
+        cost = output_error_pass(
+            theta, measured, moment_origin, force, com, dt, n_substeps, n_com, n_torque,
+            has_w0, has_bias, first, last, True, jtj, jtr,
+        )  # fmt: skip
+        if not np.isfinite(cost):
+            break
+        damping = initial_damping
+        for _ in range(max_iterations):
+            iterations += 1
+            # At a stationary point the undamped step vanishes.
+            if _solve_damped(jtj, jtr, free, 0.0, step) and _small(step, scale, free, tol):
+                converged = True
+                break
+            accepted = False
+            while damping < 1e12:
+                if _solve_damped(jtj, jtr, free, damping, step):
+                    for i in range(n):
+                        trial[i] = theta[i] + step[i]
+                    trial_cost = output_error_pass(
+                        trial, measured, moment_origin, force, com, dt, n_substeps, n_com,
+                        n_torque, has_w0, has_bias, first, last, True, trial_jtj, trial_jtr,
+                    )  # fmt: skip
+                    if trial_cost <= cost:  # False for inf and NaN
+                        theta[:] = trial
+                        cost = trial_cost
+                        jtj[:, :] = trial_jtj
+                        jtr[:] = trial_jtr
+                        damping = max(damping * 0.1, 1e-12)
+                        accepted = True
+                        break
+                damping *= 10.0
+            if not accepted:
+                # No damping lowers the cost: the step is below the cost's resolution.
+                converged = _solve_damped(jtj, jtr, free, 0.0, step) and _small(
+                    step, scale, free, math.sqrt(tol)
+                )
+                break
+        if not (converged or final):
+            continue
+    if not converged or not np.isfinite(cost):
+        theta[:] = start
+    status[0] = 1.0 if converged else 0.0
+    status[1] = iterations
+    status[2] = cost
+
+
+def _make_fit_kernel(parallel: bool):
+    loop = prange if parallel else range
+
+    def kernel(
+        theta, scale, free, measured, moment_origin, force, com, dt, n_substeps, n_com,
+        n_torque, has_w0, has_bias, first, lasts, max_iterations, tolerance, damping, jtj,
+        status,
+    ):  # fmt: skip
+        for b in loop(theta.shape[0]):
+            fit_body(
+                theta[b], scale[b], free, measured[b], moment_origin[b], force[b], com[b], dt,
+                n_substeps, n_com, n_torque, has_w0, has_bias, first, lasts, max_iterations,
+                tolerance, damping, jtj[b], status[b],
+            )  # fmt: skip
+
+    return njit(cache=True, parallel=parallel)(kernel)
+
+
+_fit_serial = _make_fit_kernel(parallel=False)
+_fit_parallel = _make_fit_kernel(parallel=True)
+PARALLEL_MIN_BATCH = 2
+
+
+@dataclass(frozen=True, eq=False)
+class MLResult:
+    """Maximum-likelihood estimates of B data sets (leading axis B).
+
+    Attributes:
+        theta: the estimate, known entries as given (the start where the fit failed)
+            (B, n_params), SI units.
+        sd: Cramér–Rao SDs at the estimate (inf where the information is singular).
+        converged: the fit reached a stationary point of the cost (B,).
+        iterations: Levenberg–Marquardt iterations over all windows (B,).
+        cost: sum of squared residuals over the fitted samples, rad^2/s^2 (B,).
+        normalized_cost: cost / (3 x fitted samples x noise_sd^2), about 1 for a model
+            that explains the data down to the noise (0 if noise_sd is 0) (B,).
+        start: the starting point (B, n_params).
+    """
+
+    theta: np.ndarray
+    sd: np.ndarray
+    converged: np.ndarray
+    iterations: np.ndarray
+    cost: np.ndarray
+    normalized_cost: np.ndarray
+    start: np.ndarray
+
+
+def fit(
+    model: OutputErrorModel, data: GyroData, start, settings: MLSettings | None = None
+) -> MLResult:
+    """Fit ``model`` to ``data`` from ``start`` (B, n_params), known entries holding their
+    values. See the module docstring."""
+    settings = settings or MLSettings()
+    data.check_fit(model)
+    start = np.ascontiguousarray(start, dtype=float)
+    if start.shape != (data.batch, model.n_params):
+        raise ValueError(f"start must have shape {(data.batch, model.n_params)}, got {start.shape}")
+    if not np.all(np.isfinite(start)):
+        raise ValueError("start contains NaN or inf")
+    last = data.n_samples - 1
+    fitted = last - model.first_sample
+    lasts = np.array(
+        sorted({model.first_sample + max(round(w * fitted), 1) for w in settings.windows}),
+        dtype=np.int64,
+    )
+    theta = start.copy()
+    scale = parameter_scale(model, start)
+    jtj = np.zeros((data.batch, model.n_params, model.n_params))
+    status = np.zeros((data.batch, 3))
+    kernel = _fit_parallel if data.batch >= PARALLEL_MIN_BATCH else _fit_serial
+    kernel(
+        theta, scale, model.free, data.measured, data.moment_origin, data.force, data.com,
+        data.dt, data.n_substeps, *model.flags(), model.first_sample, lasts,
+        settings.max_iterations, settings.tolerance, settings.initial_damping, jtj, status,
+    )  # fmt: skip
+    converged = status[:, 0] > 0.5
+    info = jtj[:, model.free[:, None], model.free[None, :]]
+    sd = bounds(model, info, theta, data.noise_sd).sd
+    sd[~converged] = np.inf
+    n_rates = 3 * (fitted + 1)
+    cost = np.where(np.isfinite(status[:, 2]), status[:, 2], np.inf)
+    normalized = cost / (n_rates * data.noise_sd**2) if data.noise_sd > 0 else np.zeros(data.batch)
+    return MLResult(
+        theta=theta,
+        sd=sd,
+        converged=converged,
+        iterations=status[:, 1].astype(np.int64),
+        cost=cost,
+        normalized_cost=normalized,
+        start=start,
+    )
+
+
+def least_squares_start(
+    model: OutputErrorModel,
+    data: GyroData,
+    known_values=None,
+    in_window=None,
+    compensate: bool = False,
+) -> np.ndarray:
+    """A start for `fit` from the paper's LSE (or the bias-compensated LSE) of the same data:
+    its inertia (and c.m.), zero torque, the first fitted sample as the initial rates and a
+    zero bias (B, n_params).
+
+    Args:
+        known_values: values of ``model.known`` per body (B, len(known)).
+        in_window: which samples' rows enter the LSE's regressor (B, K) (all by default).
+        compensate: use the bias-compensated LSE (with the data's noise SD).
+    """
+    spec = EstimatorSpec(
+        estimate_com=model.estimate_com,
+        known=model.known,
+        compensate_bias=compensate,
+        noise_sd=data.noise_sd if compensate else 0.0,
+    )
+    moment = (
+        data.moment_origin
+        if model.estimate_com
+        else moment_about_com(data.moment_origin, data.force, data.com[:, None, :])
+    )
+    estimate = estimate_batch(
+        spec, data.dt, data.measured, moment, data.force, in_window, known_values
+    )
+    start = np.zeros((data.batch, model.n_params))
+    start[:, : estimate.theta.shape[1]] = estimate.theta
+    if model.estimate_initial_rate:
+        start[:, model.index("initial_rate")] = data.measured[:, model.first_sample]
+    return start
+
+
+RETRY_WINDOWS = (0.1, 0.25, 0.5, 1.0)
+"""Finer growing windows for a second attempt."""
+
+
+def estimate(
+    model: OutputErrorModel,
+    data: GyroData,
+    known_values=None,
+    in_window=None,
+    settings: MLSettings | None = None,
+) -> MLResult:
+    """The maximum-likelihood estimate with this project's start (measured on every maneuver
+    it flies; see the README's information-limit section):
+
+    1. from the bias-compensated LSE of the same data where that is trusted, else from the
+       plain LSE, on growing windows (``settings.windows``);
+    2. where that fails to converge, again from the other LSE, on finer windows
+       (`RETRY_WINDOWS`).
+
+    Args:
+        known_values: values of ``model.known`` per body (B, len(known)).
+        in_window: the LSE's regressor rows (B, K) (all by default; a coast-only case uses
+            its coast).
+    """
+    settings = settings or MLSettings()
+    spec = EstimatorSpec(
+        estimate_com=model.estimate_com, known=model.known, compensate_bias=True,
+        noise_sd=data.noise_sd,
+    )  # fmt: skip
+    plain = least_squares_start(model, data, known_values, in_window)
+    compensated = least_squares_start(model, data, known_values, in_window, compensate=True)
+    trusted = _compensation_trusted(spec, data, in_window, known_values, model)
+    first = np.where(trusted[:, None], compensated, plain)
+    second = np.where(trusted[:, None], plain, compensated)
+    result = fit(model, data, first, settings)
+    failed = np.flatnonzero(~result.converged)
+    if failed.size:
+        retry = fit(
+            model, _subset(data, failed), second[failed],
+            MLSettings(RETRY_WINDOWS, settings.max_iterations, settings.tolerance,
+                       settings.initial_damping),
+        )  # fmt: skip
+        result = _merge(result, retry, failed)
+    return result
+
+
+def _compensation_trusted(spec, data, in_window, known_values, model) -> np.ndarray:
+    moment = (
+        data.moment_origin
+        if model.estimate_com
+        else moment_about_com(data.moment_origin, data.force, data.com[:, None, :])
+    )
+    estimate_ = estimate_batch(
+        spec, data.dt, data.measured, moment, data.force, in_window, known_values
+    )
+    return estimate_.compensated
+
+
+def _subset(data: GyroData, index: np.ndarray) -> GyroData:
+    return GyroData(
+        data.measured[index], data.moment_origin[index], data.force[index], data.com[index],
+        data.dt, data.noise_sd, data.n_substeps,
+    )  # fmt: skip
+
+
+def _merge(result: MLResult, retry: MLResult, index: np.ndarray) -> MLResult:
+    """``result`` with the bodies ``index`` replaced by ``retry``'s where the retry converged
+    (the first attempt's start is kept as the start of a body that fails both times)."""
+    fields = {}
+    better = retry.converged
+    for name in ("theta", "sd", "converged", "iterations", "cost", "normalized_cost", "start"):
+        value = getattr(result, name).copy()
+        if name == "iterations":
+            value[index] += retry.iterations
+        elif name != "start":
+            replaced = value[index]
+            replaced[better] = getattr(retry, name)[better]
+            value[index] = replaced
+        fields[name] = value
+    return MLResult(**fields)
