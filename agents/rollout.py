@@ -107,6 +107,9 @@ class EpisodeResults:
         steps: decision steps taken.
         trace: env ``trace_env``'s episode step by step (for plots): end time of each
             interval (s), its gyro samples (rad/s), the commands fired, cond and eps_I after it.
+        crlb_I, crlb_R: final Cramér–Rao bounds, percent (None unless the env tracks the
+            information; crlb_R also None in the inertia env).
+        recordings: each env's first episode (`EpisodeRecording`), if the env records them.
     """
 
     eps_I: np.ndarray
@@ -117,6 +120,9 @@ class EpisodeResults:
     rate_violation: np.ndarray
     steps: np.ndarray
     trace: dict[str, list]
+    crlb_I: np.ndarray | None = None
+    crlb_R: np.ndarray | None = None
+    recordings: list | None = None
 
 
 def rollout(policy: Policy, env: SaferVectorEnv, seed: int, trace_env: int = 0) -> EpisodeResults:
@@ -154,9 +160,12 @@ def rollout(policy: Policy, env: SaferVectorEnv, seed: int, trace_env: int = 0) 
             "jet_seconds_used",
             "peak_rate_deg_s",
             "rate_limit_exceeded",
+            "crlb_I",
+            "crlb_R",
+            "recording",
         ):
             if key in source:
-                final.setdefault(key, np.zeros(n, dtype=source[key].dtype))
+                final.setdefault(key, np.empty(n, dtype=source[key].dtype))
                 final[key][new] = source[key][new]
         finished |= ended
     return EpisodeResults(
@@ -168,4 +177,7 @@ def rollout(policy: Policy, env: SaferVectorEnv, seed: int, trace_env: int = 0) 
         rate_violation=final["rate_limit_exceeded"],
         steps=steps,
         trace=trace,
+        crlb_I=final.get("crlb_I"),
+        crlb_R=final.get("crlb_R"),
+        recordings=list(final["recording"]) if "recording" in final else None,
     )

@@ -60,12 +60,15 @@ def make_validation_callback(config: TrainConfig, run_dir: Path, vecnormalize=No
     (seeds eval.seed ...) and keep the model with the lowest median error as best_model.zip.
 
     The score is the median of log10 eps (eps_I; in the full env the mean of log10 eps_I and
-    log10 eps_R), the quantity the evaluation reports, not the mean return.
+    log10 eps_R), the quantity the evaluation reports, not the mean return; with the
+    "information" reward, of log10 of the Cramér–Rao bound (crlb_I, crlb_R) instead.
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
     from agents.rollout import SB3Policy, rollout
     from massprops_env.vector_env import SaferVectorEnv
+
+    information = config.env_kwargs.get("reward_mode") == "information"
 
     class _Validation(BaseCallback):
         def __init__(self):
@@ -77,6 +80,8 @@ def make_validation_callback(config: TrainConfig, run_dir: Path, vecnormalize=No
                 "timesteps": [],
                 "eps_I_median": [],
                 "eps_R_median": [],
+                "crlb_I_median": [],
+                "crlb_R_median": [],
                 "score": [],
             }
 
@@ -90,11 +95,12 @@ def make_validation_callback(config: TrainConfig, run_dir: Path, vecnormalize=No
             results = rollout(
                 SB3Policy(self.model, obs_rms=obs_rms), self.env, seed=config.eval.seed
             )
-            log_eps = np.log10(np.maximum(results.eps_I, 1e-12))
-            eps_r = None
-            if results.eps_R is not None:
-                log_eps = 0.5 * (log_eps + np.log10(np.maximum(results.eps_R, 1e-12)))
-                eps_r = float(np.median(results.eps_R))
+            eps_r = None if results.eps_R is None else float(np.median(results.eps_R))
+            if information:  # what the run learns: the bound
+                scored = (results.crlb_I, results.crlb_R)
+            else:
+                scored = (results.eps_I, results.eps_R)
+            log_eps = _mean_log(*scored)
             # A rate-limit violation counts as a 100 % error.
             log_eps = np.where(results.rate_violation, 2.0, log_eps)
             score = float(np.median(log_eps))
@@ -102,6 +108,11 @@ def make_validation_callback(config: TrainConfig, run_dir: Path, vecnormalize=No
             h["timesteps"].append(self.num_timesteps)
             h["eps_I_median"].append(float(np.median(results.eps_I)))
             h["eps_R_median"].append(np.nan if eps_r is None else eps_r)
+            for key, bound in (
+                ("crlb_I_median", results.crlb_I),
+                ("crlb_R_median", results.crlb_R),
+            ):
+                h[key].append(np.nan if bound is None else float(np.median(bound)))
             h["score"].append(score)
             np.savez(run_dir / "evaluations.npz", **{k: np.asarray(v) for k, v in h.items()})
             self.logger.record("eval/eps_I_median", h["eps_I_median"][-1])
@@ -118,8 +129,17 @@ def make_validation_callback(config: TrainConfig, run_dir: Path, vecnormalize=No
     return _Validation()
 
 
+def _mean_log(first: np.ndarray, second: np.ndarray | None) -> np.ndarray:
+    """log10 of ``first``, or the mean of log10 of both (errors or bounds, percent)."""
+    log = np.log10(np.maximum(first, 1e-12))
+    if second is not None:
+        log = 0.5 * (log + np.log10(np.maximum(second, 1e-12)))
+    return log
+
+
 def write_training_curve(run_dir: Path, config: TrainConfig) -> Path | None:
-    """training_curve.png: the validation median error and the episode return against steps."""
+    """training_curve.png: the validation median errors (and bounds, where tracked) against
+    environment steps."""
     path = run_dir / "evaluations.npz"
     if not path.exists():
         return None
@@ -133,6 +153,9 @@ def write_training_curve(run_dir: Path, config: TrainConfig) -> Path | None:
     ax.semilogy(data["timesteps"], data["eps_I_median"], "o-", label="validation median ε(I)")
     if np.isfinite(data["eps_R_median"]).any():
         ax.semilogy(data["timesteps"], data["eps_R_median"], "s-", label="validation median ε(R)")
+    for key, label in (("crlb_I_median", "crlb_I"), ("crlb_R_median", "crlb_R")):
+        if key in data and np.isfinite(data[key]).any():
+            ax.semilogy(data["timesteps"], data[key], "--", label=f"validation median {label}")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("ε, %")
     ax.grid(True, which="both", alpha=0.3)

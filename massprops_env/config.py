@@ -18,6 +18,7 @@ import yaml
 
 from massprops_env.core.jet_select import ACTION_MODES
 from massprops_env.core.plants import PLANT_CHOICES
+from massprops_env.core.reward import REWARD_MODES
 
 if TYPE_CHECKING:
     from massprops_env.core.episodes import EpisodeParams
@@ -57,6 +58,12 @@ class EnvConfig:
         com_offset_m: c.m. is Table 2's plus U(-offset, offset) per axis, m.
         estimator: "lse" (the paper's) or "bias_compensated".
         observe_estimator: add log10 cond, the normalized estimate and its SDs to the observation.
+        reward_mode: "lse" (the onboard estimator's progress) or "information" (the decrease of
+            log10 of the Cramér–Rao bound of the data so far on the true plant).
+        track_information: report the Cramér–Rao bounds (``info["crlb_I"]``, ``"crlb_R"``)
+            every step (always on with the "information" reward).
+        record_episode: put the episode's gyro samples and commands into its last step's
+            info (``info["recording"]``), for running any estimator on them afterwards.
         gyro_noise_deg_s: gyro white noise SD per axis, deg/s.
         gyro_bias_deg_s: constant gyro bias per axis, deg/s.
         gyro_rate_hz: gyro sample rate, Hz.
@@ -82,6 +89,9 @@ class EnvConfig:
     com_offset_m: float = 0.02
     estimator: str = "lse"
     observe_estimator: bool = False
+    reward_mode: str = "lse"
+    track_information: bool = False
+    record_episode: bool = False
     gyro_noise_deg_s: float = 0.1
     gyro_bias_deg_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gyro_rate_hz: float = 50.0
@@ -104,6 +114,7 @@ class EnvConfig:
             ("action_mode", ACTION_MODES),
             ("plant", PLANT_CHOICES),
             ("estimator", ESTIMATORS),
+            ("reward_mode", REWARD_MODES),
         ):
             _require(
                 getattr(self, name) in choices,
@@ -151,15 +162,21 @@ class EnvConfig:
         """Decision intervals per episode."""
         return round(self.episode_duration / self.decision_interval)
 
+    @property
+    def information_tracked(self) -> bool:
+        """The Fisher information is tracked (asked for, or needed by the reward)."""
+        return self.track_information or self.reward_mode == "information"
+
     def episode_params(self) -> EpisodeParams:
         """The core's parameters of these episodes, in SI units (degrees converted here).
 
         Imports the numerical core, which ``import massprops_env`` does not load.
         """
-        from massprops_env.core.episodes import EpisodeParams, RewardParams
+        from massprops_env.core.episodes import EpisodeParams
         from massprops_env.core.estimator import EstimatorSpec
         from massprops_env.core.params import GyroParams
         from massprops_env.core.plants import PlantDistribution
+        from massprops_env.core.reward import RewardParams
         from massprops_env.core.safer import SaferModel
 
         gyro = GyroParams.from_degrees(
@@ -187,7 +204,10 @@ class EnvConfig:
             rate_limit=math.radians(self.rate_limit_deg_s),
             n_substeps=self.n_substeps,
             observe_estimator=self.observe_estimator,
+            information=self.information_tracked,
+            record=self.record_episode,
             reward=RewardParams(
+                mode=self.reward_mode,
                 cond_weight=self.cond_weight,
                 error_weight=self.error_weight,
                 propellant_cost=self.propellant_cost,

@@ -98,16 +98,28 @@ class SaferEnv(gym.Env):
     [I11 I22 I33 I12 I13 I23] (+ [Rx Ry Rz] in the full env), the inertia matrix's entries.
 
     ## Rewards
-    With c_t = log10 cond(Phi) capped at ``log10_cond_cap`` and e_t = log10 eps(theta_hat)
-    (percent, clipped to [``error_floor_percent``, ``error_cap_percent``]; in the full env the
-    mean of log10 eps(I) and log10 eps(R)), both at their caps while Phi is rank-deficient,
+    Two modes (``reward_mode``), both with e_t clipped to [``error_floor_percent``,
+    ``error_cap_percent``] (percent; in the full env the mean of the inertia and c.m. terms)
+    and at its cap while the data cannot determine every parameter:
 
-        r_t = cond_weight (c_{t-1} - c_t) + error_weight (e_{t-1} - e_t)
-              - propellant_cost * jet-seconds fired - rate_limit_penalty * [limit exceeded]
+    - ``"lse"`` (default): the onboard estimator's progress. With c_t = log10 cond(Phi) capped
+      at ``log10_cond_cap`` and e_t = log10 eps(theta_hat),
 
-    so an episode's return is cond_weight (cap - c_T) + error_weight (log10 cap - e_T) minus
-    the costs: a function of the final cond and the final error. eps is the relative error
-    |theta - theta_hat| / |theta| against this episode's true plant.
+          r_t = cond_weight (c_{t-1} - c_t) + error_weight (e_{t-1} - e_t)
+                - propellant_cost * jet-seconds fired - rate_limit_penalty * [limit exceeded]
+
+      so an episode's return is cond_weight (cap - c_T) + error_weight (log10 cap - e_T)
+      minus the costs: a function of the final cond and the final error. eps is the relative
+      error |theta - theta_hat| / |theta| against this episode's true plant.
+    - ``"information"``: what the data could tell any estimator. With e_t = log10 of the
+      Cramér–Rao bound of the data so far on the true plant (``crlb_I``, and ``crlb_R``),
+
+          r_t = error_weight (e_{t-1} - e_t) - propellant_cost * jet-seconds fired
+                - rate_limit_penalty * [limit exceeded]
+
+      (``cond_weight`` is not used), so the return is error_weight (log10 cap - e_T) minus the
+      costs: a function of the final bound. A maneuver that scores well here is one on which
+      an efficient estimator (the output-error ML of `massprops_env.core.ml`) does well.
 
     ## Starting State
     At rest, with a new true plant: principal moments of Table 2 times U(1 -
@@ -130,7 +142,17 @@ class SaferEnv(gym.Env):
     ``estimate`` and ``estimate_sd`` (SI), ``true_theta``, ``jet_seconds_used``,
     ``jets_fired``, ``firing_refused``, ``jet_select_dropped``, ``peak_rate_deg_s`` (episode so
     far), ``rate_limit_exceeded``, ``action_mask``; with the bias-compensated estimator also
-    ``compensated`` and ``information_retained``.
+    ``compensated`` and ``information_retained``. With the information tracked
+    (``track_information=True`` or the "information" reward): ``crlb_I`` (and ``crlb_R`` in
+    the full env), the Cramér–Rao bound of the data so far on this episode's true plant,
+    percent RMS relative error (inf until the data determine every parameter). With
+    ``record_episode=True`` the episode's last step also carries ``recording``, a
+    `massprops_env.core.episodes.EpisodeRecording` of all its gyro samples and commands (in the
+    vector env: ``info["final_info"]["recording"]``), so that any estimator can be run on it.
+
+    The information is tracked by integrating the rates with their sensitivities (the same
+    RK4, with fused multiply-adds): the rates then agree with the untracked env's to about
+    1e-15 relative, not bit for bit.
 
     ## Arguments
     Every field of `massprops_env.config.EnvConfig` is a keyword argument (see its docstring
@@ -144,7 +166,8 @@ class SaferEnv(gym.Env):
     the ``massprops_env`` logger's info level).
 
     ## Version History
-    - v0: initial version.
+    - v0: initial version; later additions with defaults that keep it unchanged:
+      ``reward_mode``, ``track_information``, ``record_episode``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
@@ -193,6 +216,8 @@ class SaferEnv(gym.Env):
         terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])
         self._needs_reset = terminated or truncated
         info = self.engine.info_one(0)
+        if self._needs_reset and self.config.record_episode:
+            info["recording"] = self.engine.recording(0)
         if self.render_mode is not None:
             self._history.append(self._frame_record(info, fired_parts))
             if self.render_mode == "human" and (self._renderer is None or self._renderer.can_show):

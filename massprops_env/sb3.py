@@ -121,7 +121,7 @@ class SaferSB3VecEnv(VecEnv):
         for i in range(self.num_envs):
             out.append(
                 {
-                    k: (v[i].copy() if v.ndim > 1 else v[i].item())
+                    k: (v[i].copy() if v.ndim > 1 else v[i] if v.dtype == object else v[i].item())
                     for k, v in columns.items()
                     if info[f"_{k}"][i]
                 }

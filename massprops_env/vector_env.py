@@ -113,6 +113,11 @@ class SaferVectorEnv(VectorEnv):
                 masked = np.zeros_like(value)
                 masked[done] = value[done]
                 final_info[key], final_info[f"_{key}"] = masked, mask.copy()
+            if self.config.record_episode:
+                recordings = np.full(self.num_envs, None, dtype=object)
+                for i in done:
+                    recordings[i] = self.engine.recording(i)
+                final_info["recording"], final_info["_recording"] = recordings, mask.copy()
             fresh = self.engine.reset(done, [self._rngs[i] for i in done])
             obs[done] = fresh.obs
             for key, value in self.engine.info(done).items():

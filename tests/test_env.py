@@ -273,3 +273,110 @@ def test_fuzz_random_episodes_stay_finite_and_inside_the_space(env_id, mode):
             for key, value in info.items():
                 assert np.all(np.isfinite(value)), (key, value)
             done = terminated or truncated
+
+
+# ----------------------------------------------------------------------------------------------
+# The information limit: bounds in the info, the information reward, recorded episodes
+# ----------------------------------------------------------------------------------------------
+
+
+def _recorded_episode(env_id, policy_name, seed=0, **kwargs):
+    env = gym.make(env_id, record_episode=True, **kwargs)
+    trace = _rollout(env, scripted_policy(policy_name, env.unwrapped.config), seed=seed)
+    return env, trace
+
+
+@pytest.mark.parametrize(
+    ("env_id", "maneuver"), [(INERTIA_ENV_ID, "triple"), (FULL_ENV_ID, "thrusting")]
+)
+def test_the_bound_in_the_info_is_the_cores_bound_of_the_recorded_data(env_id, maneuver):
+    from massprops_env.core.episodes import stack_recordings
+    from massprops_env.core.information import OutputErrorModel, cramer_rao
+
+    env, trace = _recorded_episode(env_id, maneuver, seed=3, track_information=True)
+    final = trace[-1][-1]
+    recording = final["recording"]
+    assert recording.measured.shape == (env.unwrapped.config.max_episode_steps * 50 + 1, 3)
+    model = OutputErrorModel(estimate_com=recording.estimate_com)
+    truth = recording.true_theta[None, : model.n_params]
+    core = cramer_rao(model, stack_recordings([recording]), truth)
+    assert final["crlb_I"] == pytest.approx(core.crlb_I[0], rel=1e-9)
+    if recording.estimate_com:
+        assert final["crlb_R"] == pytest.approx(core.crlb_R[0], rel=1e-9)
+    # The bound only falls as data come in, and is infinite before the data determine theta.
+    bounds = np.array([step[-1]["crlb_I"] for step in trace])
+    first = np.argmax(np.isfinite(bounds))
+    assert first >= 1 and np.all(np.isinf(bounds[:first])) and np.all(np.isfinite(bounds[first:]))
+    assert np.all(np.diff(bounds[first:]) <= 1e-12 * bounds[first + 1 :])
+
+
+def test_a_recorded_episode_gives_the_envs_own_estimate_to_the_batch_estimator():
+    from massprops_env.core.episodes import stack_recordings
+    from massprops_env.core.estimator import EstimatorSpec, estimate_batch
+    from massprops_env.core.safer import moment_about_com
+
+    _, trace = _recorded_episode(INERTIA_ENV_ID, "triple", seed=5)
+    final = trace[-1][-1]
+    data = stack_recordings([final["recording"]])
+    moment = moment_about_com(data.moment_origin, data.force, data.com[:, None, :])
+    batch = estimate_batch(EstimatorSpec(), data.dt, data.measured, moment)
+    np.testing.assert_allclose(batch.theta[0], final["estimate"], rtol=1e-9)
+    assert "recording" not in trace[-2][-1]  # only the episode's last step carries it
+
+
+def test_information_reward_return_is_a_function_of_the_final_bound():
+    env = gym.make(
+        INERTIA_ENV_ID, reward_mode="information", error_weight=1.3, propellant_cost=0.01
+    )
+    config = env.unwrapped.config
+    trace = _rollout(env, scripted_policy("triple", config), seed=2)
+    final = trace[-1][-1]
+    expected = 1.3 * (np.log10(config.error_cap_percent) - np.log10(final["crlb_I"]))
+    expected -= 0.01 * final["jet_seconds_used"]
+    assert sum(step[1] for step in trace) == pytest.approx(expected, rel=1e-9)
+    # The LSE is still run and reported.
+    assert 0 < final["eps_I"] < 5
+
+
+def test_information_reward_in_the_full_env_is_the_mean_over_groups():
+    env = gym.make(FULL_ENV_ID, reward_mode="information")
+    trace = _rollout(env, scripted_policy("thrusting", env.unwrapped.config), seed=1)
+    final = trace[-1][-1]
+    cap = np.log10(env.unwrapped.config.error_cap_percent)
+    expected = cap - 0.5 * (np.log10(final["crlb_I"]) + np.log10(final["crlb_R"]))
+    penalty = env.unwrapped.config.rate_limit_penalty if final["rate_limit_exceeded"] else 0.0
+    assert sum(step[1] for step in trace) == pytest.approx(expected - penalty, rel=1e-9)
+
+
+def test_default_env_reports_no_bound_and_records_nothing():
+    trace = _rollout(gym.make(INERTIA_ENV_ID), seed=0)
+    assert all("crlb_I" not in step[-1] and "recording" not in step[-1] for step in trace)
+
+
+def test_tracking_the_information_leaves_the_episode_as_it_was():
+    """Same seed, with and without the bound: the same actions give the same estimates to
+    rounding (the tracked rates come from the sensitivity RK4 with fused multiply-adds)."""
+    plain = _rollout(
+        gym.make(INERTIA_ENV_ID),
+        scripted_policy("triple", gym.make(INERTIA_ENV_ID).unwrapped.config),
+        seed=4,
+    )
+    tracked_env = gym.make(INERTIA_ENV_ID, track_information=True)
+    tracked = _rollout(tracked_env, scripted_policy("triple", tracked_env.unwrapped.config), seed=4)
+    for a, b in zip(plain, tracked, strict=True):
+        np.testing.assert_allclose(a[0], b[0], rtol=1e-6, atol=1e-7)  # float32 observations
+        np.testing.assert_allclose(a[-1]["estimate"], b[-1]["estimate"], rtol=1e-9)
+        assert a[1] == pytest.approx(b[1], rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"reward_mode": "bound"}, "reward_mode='bound'"),
+        ({"track_information": "yes"}, "track_information='yes'"),
+        ({"record_episode": 1}, "record_episode=1"),
+    ],
+)
+def test_invalid_information_kwargs_are_named(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make(INERTIA_ENV_ID, **kwargs)

@@ -125,3 +125,31 @@ def test_ppo_trains_through_the_adapter():
     assert len(model.ep_info_buffer) == 8 * (3072 // 8 // 60)  # every finished episode logged
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (8,)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_vector_env_with_the_information_equals_single_envs(env_id):
+    n = 20
+    kwargs = {"reward_mode": "information"}
+    native, reference = _pair(env_id, n, **kwargs)
+    assert data_equivalence(native.reset(seed=7), reference.reset(seed=7))
+    native.action_space.seed(2)
+    for _ in range(70):
+        actions = native.action_space.sample()
+        assert data_equivalence(native.step(actions), reference.step(actions), exact=True)
+
+
+def test_vector_env_hands_over_the_recordings_of_finished_episodes():
+    n = 3
+    native, reference = _pair(INERTIA_ENV_ID, n, record_episode=True, episode_duration=5.0)
+    native.reset(seed=11)
+    reference.reset(seed=11)
+    for t in range(5):
+        actions = np.array([1, 3, 0]) if t < 2 else np.zeros(n, dtype=int)
+        a, b = native.step(actions), reference.step(actions)
+    assert a[3].all()
+    mine, theirs = a[4]["final_info"]["recording"], b[4]["final_info"]["recording"]
+    for i in range(n):
+        np.testing.assert_array_equal(mine[i].measured, theirs[i].measured)
+        np.testing.assert_array_equal(mine[i].moment_origin, theirs[i].moment_origin)
+        assert mine[i].measured.shape == (5 * 50 + 1, 3)

@@ -35,7 +35,8 @@ def _floor_loop(
     known_idx, known_val, chi_exp, chi_coef, t_red, theta_scale,
     w_true, inertia, inertia_inv, com, theta_true, steps, jet_seconds, peak_rate, score,
     w_prev, lin, g_prev, q, r_aug, corr, n_rows, theta, sd, sv, status, rates_obs, eps,
-    cond, reward, done, fired, obs, samples, w_start,
+    cond, reward, done, fired, obs, samples, info_group, sens_momentum, sens, fisher, crlb,
+    record_samples, record_commands, w_start,
 ):  # fmt: skip
     """Step body 0 of B = 1 state arrays through ``rows.size`` intervals, one thread.
 
@@ -53,13 +54,19 @@ def _floor_loop(
             jet_seconds[0:1], peak_rate[0:1], score[0], w_prev[0], lin[0], g_prev[0], q[0],
             r_aug[0], corr[0], n_rows[0:1], theta[0], sd[0], sv[0], status[0],
             rates_obs[0], eps[0], cond[0:1], reward[0:1], done[0], fired[0:1], obs[0],
-            samples[0],
+            samples[0], info_group, sens_momentum[0], sens[0], fisher[0], crlb[0],
+            record_samples[0], record_commands[0],
         )  # fmt: skip
         if done[0, 0] or done[0, 1]:
             completed += 1
             w_true[0, :] = 0.0
             steps[0], jet_seconds[0], peak_rate[0], n_rows[0] = 0, 0.0, 0.0, 0
             score[0, 0], score[0, 1] = consts[K_LOG_COND_CAP], consts[K_LOG_ERR_CAP]
+            score[0, 2] = consts[K_LOG_ERR_CAP]
+            sens_momentum[0, :, :] = 0.0
+            sens[0, :, :] = 0.0
+            fisher[0, :, :] = 0.0
+            crlb[0, :] = np.inf
             w_prev[0, :] = w_start
             lin[0, :] = 0.0
             g_prev[0, :, :] = 0.0

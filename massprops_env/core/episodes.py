@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit, prange
 
-from massprops_env.core.dynamics import rk4_sample
+from massprops_env.core.dynamics import rk4_sample, rk4_sensitivity_sample
 from massprops_env.core.estimator import (
     _CHI_COEFFS,
     _CHI_EXPONENTS,
@@ -40,45 +40,14 @@ from massprops_env.core.estimator import (
     solve_body,
 )
 from massprops_env.core.gyro import gyro_noise
+from massprops_env.core.information import GyroData, accumulate_information, relative_bounds
 from massprops_env.core.jet_select import ACTION_MODES, AXES, build_action_table
 from massprops_env.core.params import MassProperties, inertia_to_theta
 from massprops_env.core.plants import PLANT_CHOICES, PlantDistribution
+from massprops_env.core.reward import RewardParams, check
 from massprops_env.core.safer import MAX_JETS_PER_CYCLE, ROTATION_AXES, SaferModel
 
 _WHOLE = 1e-9
-
-
-@dataclass(frozen=True, eq=False)
-class RewardParams:
-    """How a decision interval is scored (the reward formula above).
-
-    Attributes:
-        cond_weight: weight of the decrease of log10 cond(Phi).
-        error_weight: weight of the decrease of log10 eps (eps in percent).
-        propellant_cost: subtracted per jet-second fired.
-        rate_limit_penalty: subtracted when the rate limit is exceeded.
-        log10_cond_cap: log10 cond(Phi) is capped here (also while Phi is rank-deficient).
-        error_floor_percent: eps below this counts as this, percent.
-        error_cap_percent: eps above this (or while Phi is rank-deficient) counts as this, %.
-    """
-
-    cond_weight: float = 0.5
-    error_weight: float = 1.0
-    propellant_cost: float = 0.0
-    rate_limit_penalty: float = 10.0
-    log10_cond_cap: float = 8.0
-    error_floor_percent: float = 1e-3
-    error_cap_percent: float = 100.0
-
-    def __post_init__(self) -> None:
-        for name in ("cond_weight", "error_weight", "propellant_cost", "rate_limit_penalty"):
-            _check(getattr(self, name) >= 0, name, getattr(self, name), "must be non-negative")
-        for name in ("log10_cond_cap", "error_floor_percent", "error_cap_percent"):
-            _check(getattr(self, name) > 0, name, getattr(self, name), "must be positive")
-        _check(
-            self.error_floor_percent < self.error_cap_percent,
-            "error_floor_percent", self.error_floor_percent, "must be below error_cap_percent",
-        )  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,6 +68,9 @@ class EpisodeParams:
         rate_limit: body-rate limit on |w|, rad/s.
         n_substeps: RK4 steps per gyro sample.
         observe_estimator: the observation carries the estimator's state.
+        information: track the Fisher information of the data so far on the true plant, and
+            its Cramér–Rao bounds (required by the "information" reward).
+        record: keep every gyro sample and command of the episode (`EpisodeBatch.recording`).
         reward: the reward's weights and caps.
         samples_per_step: gyro samples per decision interval (derived).
         max_steps: decision intervals per episode (derived).
@@ -115,38 +87,39 @@ class EpisodeParams:
     rate_limit: float = math.radians(60.0)
     n_substeps: int = 1
     observe_estimator: bool = False
+    information: bool = False
+    record: bool = False
     reward: RewardParams = field(default_factory=RewardParams)
     samples_per_step: int = field(init=False)
     max_steps: int = field(init=False)
 
     def __post_init__(self) -> None:
-        _check(self.plant in PLANT_CHOICES, "plant", self.plant, f"must be one of {PLANT_CHOICES}")
-        _check(
+        check(self.plant in PLANT_CHOICES, "plant", self.plant, f"must be one of {PLANT_CHOICES}")
+        check(
             self.action_mode in ACTION_MODES,
             "action_mode", self.action_mode, f"must be one of {ACTION_MODES}",
         )  # fmt: skip
         for name in ("decision_interval", "duration", "rate_limit"):
             value = getattr(self, name)
-            _check(math.isfinite(value) and value > 0, name, value, "must be positive")
-        _check(self.jet_budget >= 0, "jet_budget", self.jet_budget, "must be non-negative")
-        _check(self.n_substeps >= 1, "n_substeps", self.n_substeps, "must be at least 1")
+            check(math.isfinite(value) and value > 0, name, value, "must be positive")
+        check(self.jet_budget >= 0, "jet_budget", self.jet_budget, "must be non-negative")
+        check(self.n_substeps >= 1, "n_substeps", self.n_substeps, "must be at least 1")
         samples = self.decision_interval / self.model.gyro.dt
-        _check(
+        check(
             abs(samples - round(samples)) < _WHOLE and round(samples) >= 1,
             "decision_interval", self.decision_interval, "must be a whole number of gyro samples",
         )  # fmt: skip
         steps = self.duration / self.decision_interval
-        _check(
+        check(
             abs(steps - round(steps)) < _WHOLE and round(steps) >= 1,
             "duration", self.duration, "must be a whole number of decision intervals",
         )  # fmt: skip
+        check(
+            self.information or self.reward.mode != "information",
+            "information", self.information, 'must be true for the "information" reward',
+        )  # fmt: skip
         object.__setattr__(self, "samples_per_step", round(samples))
         object.__setattr__(self, "max_steps", round(steps))
-
-
-def _check(ok: bool, name: str, value, why: str) -> None:
-    if not ok:
-        raise ValueError(f"{name}={value!r}: {why}")
 
 
 RAD_TO_DEG = 180.0 / math.pi
@@ -159,8 +132,9 @@ OBS_ESTIMATE_BOUND = 5.0
 (
     K_DT, K_SUBSTEPS, K_INTERVAL, K_BUDGET, K_RATE_LIMIT, K_MAX_STEPS, K_W_COND, K_W_ERROR,
     K_PROPELLANT_COST, K_PENALTY, K_LOG_COND_CAP, K_LOG_ERR_FLOOR, K_LOG_ERR_CAP, K_NOISE_VAR,
-    K_RANK_TOL, K_TRUST, K_ESTIMATE_COM, K_COMPENSATE, K_OBSERVE_ESTIMATOR, N_CONSTS,
-) = range(20)  # fmt: skip
+    K_RANK_TOL, K_TRUST, K_ESTIMATE_COM, K_COMPENSATE, K_OBSERVE_ESTIMATOR, K_INFORMATION,
+    K_REWARD_INFORMATION, K_GYRO_SD, N_CONSTS,
+) = range(23)  # fmt: skip
 
 
 @njit(cache=True)
@@ -189,19 +163,25 @@ def _observe_body(
 
 
 @njit(cache=True)
+def _clipped_log_mean(consts, values):
+    """Mean over the estimated groups of log10 value clipped to [error floor, error cap]."""
+    lo, hi = consts[K_LOG_ERR_FLOOR], consts[K_LOG_ERR_CAP]
+    parts = 2 if consts[K_ESTIMATE_COM] > 0 else 1
+    acc = 0.0
+    for i in range(parts):
+        acc += min(max(np.log10(max(values[i], 1e-300)), lo), hi)
+    return acc / parts
+
+
+@njit(cache=True)
 def _score_body(consts, cond, sv, eps, score):
-    """[capped log10 cond, clipped log10 eps] into ``score`` (2,)."""
+    """[capped log10 cond, clipped log10 eps] into score[:2]."""
     if sv[sv.shape[0] - 1] <= consts[K_RANK_TOL] * sv[0]:
         score[0] = consts[K_LOG_COND_CAP]
         score[1] = consts[K_LOG_ERR_CAP]
         return
     score[0] = min(np.log10(cond), consts[K_LOG_COND_CAP])
-    lo, hi = consts[K_LOG_ERR_FLOOR], consts[K_LOG_ERR_CAP]
-    parts = 2 if consts[K_ESTIMATE_COM] > 0 else 1
-    acc = 0.0
-    for i in range(parts):
-        acc += min(max(np.log10(max(eps[i], 1e-300)), lo), hi)
-    score[1] = acc / parts
+    score[1] = _clipped_log_mean(consts, eps)
 
 
 @njit(cache=True)
@@ -211,12 +191,20 @@ def _step_body(
     w_true, inertia, inertia_inv, com, theta_true, steps, jet_seconds, peak_rate, score,
     w_prev, lin, g_prev, q, r_aug, corr, n_rows, theta, sd, sv, status, rates_obs, eps, cond,
     reward, done, fired_out, obs, samples_out,
+    info_group, sens_momentum, sens, fisher, crlb, record_samples, record_commands,
 ):  # fmt: skip
     """One decision interval of one body (state arrays are this body's; scalars in 1-arrays).
 
     ``noise`` (steps, K, 3) is this episode's gyro noise plus bias, drawn at reset. Writes
     reward[0], done[:3] = [terminated, truncated, refused], fired_out[0] (jets fired), obs and
     the interval's gyro samples ``samples_out`` (K, 3).
+
+    With the information tracked (``consts[K_INFORMATION]``), the rates are integrated with
+    their sensitivities (state ``sens_momentum`` = I S, ``sens`` = S, (3, p)), every sample's
+    S^T S is added to ``fisher`` (p, p) and the bounds go to ``crlb`` (2,) (``info_group``:
+    0 inertia, 1 c.m. per parameter). ``record_samples`` (steps, K, 3) and
+    ``record_commands`` (steps, 2, 3) receive the interval's gyro samples and (moment about
+    the origin, force) when they are not empty.
     """
     estimate_com = consts[K_ESTIMATE_COM] > 0
     compensate = consts[K_COMPENSATE] > 0
@@ -242,9 +230,19 @@ def _step_body(
     step_noise = noise[min(steps[0], noise.shape[0] - 1)]
     dt, n_substeps, noise_var = consts[K_DT], int(consts[K_SUBSTEPS]), consts[K_NOISE_VAR]
     peak = 0.0
+    information = consts[K_INFORMATION] > 0
+    n_com = 3 if estimate_com else 0
+    work = np.empty((4, 3, sens.shape[1] + 3)) if information else np.empty((4, 3, 0))
     for k in range(samples):
-        rk4_sample(w_true, inertia, inertia_inv, moment_cm, dt, n_substeps, w_next)
-        w_true[0], w_true[1], w_true[2] = w_next[0], w_next[1], w_next[2]
+        if information:
+            rk4_sensitivity_sample(
+                w_true, sens_momentum, inertia, inertia_inv, moment_cm, force, dt, n_substeps,
+                n_com, 0, w_next, sens, work,
+            )  # fmt: skip
+            accumulate_information(sens, sens.shape[1], False, fisher)
+        else:
+            rk4_sample(w_true, inertia, inertia_inv, moment_cm, dt, n_substeps, w_next)
+            w_true[0], w_true[1], w_true[2] = w_next[0], w_next[1], w_next[2]
         peak = max(peak, np.sqrt(w_next[0] ** 2 + w_next[1] ** 2 + w_next[2] ** 2))
         for c in range(3):
             measured[c] = w_next[c] + step_noise[k, c]
@@ -255,6 +253,11 @@ def _step_body(
             noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, corr, z, zr, g,
         )  # fmt: skip
         block[:, k] = zr
+    if record_samples.shape[0] > 0:
+        record_samples[steps[0]] = samples_out
+        for c in range(3):
+            record_commands[steps[0], 0, c] = m_origin[c]
+            record_commands[steps[0], 1, c] = force[c]
     householder_fold(r_aug, block, samples)  # the interval's rows in one block update
     n_rows[0] += samples
     cond[0] = solve_body(
@@ -275,12 +278,24 @@ def _step_body(
     steps[0] += 1
     jet_seconds[0] += fired * interval
     peak_rate[0] = max(peak_rate[0], peak)
-    previous0, previous1 = score[0], score[1]
+    previous0, previous1, previous2 = score[0], score[1], score[2]
     _score_body(consts, cond[0], sv, eps, score)
+    if information:
+        norms = np.zeros(2)
+        for i in range(n_params):
+            norms[info_group[i]] += theta_true[i] * theta_true[i]
+        norms[0], norms[1] = np.sqrt(norms[0]), np.sqrt(norms[1])
+        relative_bounds(fisher, theta_scale, info_group, consts[K_GYRO_SD], norms, crlb)
+        score[2] = _clipped_log_mean(consts, crlb)
     violated = peak > consts[K_RATE_LIMIT]
+    if consts[K_REWARD_INFORMATION] > 0:
+        progress = consts[K_W_ERROR] * (previous2 - score[2])
+    else:
+        progress = consts[K_W_COND] * (previous0 - score[0]) + consts[K_W_ERROR] * (
+            previous1 - score[1]
+        )
     reward[0] = (
-        consts[K_W_COND] * (previous0 - score[0])
-        + consts[K_W_ERROR] * (previous1 - score[1])
+        progress
         - consts[K_PROPELLANT_COST] * fired * interval
         - (consts[K_PENALTY] if violated else 0.0)
     )
@@ -300,6 +315,7 @@ def _make_step_kernel(parallel: bool):
         w_true, inertia, inertia_inv, com, theta_true, steps, jet_seconds, peak_rate, score,
         w_prev, lin, g_prev, q, r_aug, corr, n_rows, theta, sd, sv, status, rates_obs, eps,
         cond, reward, done, fired, obs, samples,
+        info_group, sens_momentum, sens, fisher, crlb, record_samples, record_commands,
     ):  # fmt: skip
         for b in loop(rows.shape[0]):
             one = slice(b, b + 1)
@@ -310,7 +326,8 @@ def _make_step_kernel(parallel: bool):
                 jet_seconds[one], peak_rate[one], score[b], w_prev[b], lin[b], g_prev[b], q[b],
                 r_aug[b], corr[b], n_rows[one], theta[b], sd[b], sv[b], status[b],
                 rates_obs[b], eps[b], cond[one], reward[one], done[b], fired[one], obs[b],
-                samples[b],
+                samples[b], info_group, sens_momentum[b], sens[b], fisher[b], crlb[b],
+                record_samples[b], record_commands[b],
             )  # fmt: skip
 
     return njit(cache=True, parallel=parallel)(kernel)
@@ -339,6 +356,67 @@ def _observe_kernel(
             rates_obs[b],
             obs[i],
         )
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeRecording:
+    """One episode's gyro samples and jet commands, and its true plant: what any estimator
+    can be run on afterwards (`stack_recordings` turns a list into `GyroData`).
+
+    Attributes:
+        measured: gyro samples at t_0..t_K, rad/s (K+1, 3).
+        moment_origin: the fired jets' moment about the body origin over each sample
+            interval, N m (K, 3).
+        force: their net force over each interval, N (K, 3).
+        inertia: the true inertia matrix, kg m^2 (3, 3).
+        com: the true c.m., m (3,) (known to the estimator in the inertia env).
+        dt: gyro sample interval, s.
+        noise_sd: gyro noise SD, rad/s.
+        n_substeps: RK4 steps per sample of the simulation.
+        estimate_com: the env estimated the c.m.
+    """
+
+    measured: np.ndarray
+    moment_origin: np.ndarray
+    force: np.ndarray
+    inertia: np.ndarray
+    com: np.ndarray
+    dt: float
+    noise_sd: float
+    n_substeps: int
+    estimate_com: bool
+
+    @property
+    def true_theta(self) -> np.ndarray:
+        """[I11 I22 I33 I12 I13 I23 Rx Ry Rz]."""
+        return np.concatenate([inertia_to_theta(self.inertia), self.com])
+
+
+def stack_recordings(recordings: Sequence[EpisodeRecording]) -> GyroData:
+    """Recordings of equal length as one batch of `GyroData` (the true c.m. as the known one).
+
+    Raises ValueError for an empty list or recordings of different lengths or settings.
+    """
+    if not recordings:
+        raise ValueError("no recordings to stack")
+    first = recordings[0]
+    for r in recordings:
+        if r.measured.shape != first.measured.shape:
+            raise ValueError(
+                f"recordings differ in length ({r.measured.shape[0]} and "
+                f"{first.measured.shape[0]} samples); stack episodes of one length"
+            )
+        if (r.dt, r.noise_sd, r.n_substeps) != (first.dt, first.noise_sd, first.n_substeps):
+            raise ValueError("recordings differ in gyro rate, noise or substeps")
+    return GyroData(
+        measured=np.stack([r.measured for r in recordings]),
+        moment_origin=np.stack([r.moment_origin for r in recordings]),
+        force=np.stack([r.force for r in recordings]),
+        com=np.stack([r.com for r in recordings]),
+        dt=first.dt,
+        noise_sd=first.noise_sd,
+        n_substeps=first.n_substeps,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -419,6 +497,9 @@ class EpisodeBatch:
         consts[[K_ESTIMATE_COM, K_COMPENSATE, K_OBSERVE_ESTIMATOR]] = (
             self.spec.estimate_com, self.spec.compensate_bias, params.observe_estimator
         )  # fmt: skip
+        consts[[K_INFORMATION, K_REWARD_INFORMATION, K_GYRO_SD]] = (
+            params.information, reward.mode == "information", self.gyro.noise_sd
+        )  # fmt: skip
         self.consts = consts
         self.inertia = np.zeros((b, 3, 3))
         self.inertia_inv = np.zeros((b, 3, 3))
@@ -430,7 +511,7 @@ class EpisodeBatch:
         self.steps = np.zeros(b, dtype=np.int64)
         self.jet_seconds = np.zeros(b)
         self.peak_rate = np.zeros(b)
-        self.score = np.zeros((b, 2))
+        self.score = np.zeros((b, 3))  # [log10 cond, log10 eps, log10 bound], as rewarded
         self.theta_hat = np.zeros((b, n_params))
         self.theta_sd = np.zeros((b, n_params))
         self.sv = np.zeros((b, len(self.spec.free_idx)))
@@ -444,6 +525,18 @@ class EpisodeBatch:
         # Last step's [rate limit exceeded, time up, firing refused, jet-select dropped part].
         self.flags = np.zeros((b, 4), dtype=np.bool_)
         self._axis_jets = np.array([2 if a in ROTATION_AXES else 1 for a in AXES])
+        # The information of the data so far (empty arrays unless tracked).
+        p = n_params if params.information else 0
+        self.info_group = np.array([0] * 6 + [1] * (n_params - 6), dtype=np.int64)
+        self.sens_momentum = np.zeros((b, 3, p))
+        self.sens = np.zeros((b, 3, p))
+        self.fisher = np.zeros((b, p, p))
+        self.crlb = np.full((b, 2), np.inf)
+        # The episode's record (empty unless kept).
+        kept = params.max_steps if params.record else 0
+        self.initial_sample = np.zeros((b, 3))
+        self.record_samples = np.zeros((b, kept, self.samples_per_step, 3))
+        self.record_commands = np.zeros((b, kept, 2, 3))
 
     # ------------------------------------------------------------------ reset
     def draw_plant(self, rng: np.random.Generator, plant=None) -> tuple[np.ndarray, np.ndarray]:
@@ -482,13 +575,18 @@ class EpisodeBatch:
         if self.spec.estimate_com:
             self.theta_true[index, 6:] = self.com[index]
         self.estimator.reset(mask, initial)
+        self.initial_sample[mask] = initial[mask]
+        for array, value in (
+            (self.sens_momentum, 0.0), (self.sens, 0.0), (self.fisher, 0.0), (self.crlb, np.inf),
+        ):  # fmt: skip
+            array[mask] = value
         for array, value in (
             (self.w_true, 0.0), (self.steps, 0), (self.jet_seconds, 0.0), (self.peak_rate, 0.0),
             (self.theta_hat, 0.0), (self.theta_sd, 0.0), (self.sv, 0.0), (self.status, 0.0),
             (self.cond, COND_CAP), (self.eps, 100.0),  # the zero estimate is 100 % off
         ):  # fmt: skip
             array[mask] = value
-        self.score[mask] = self.consts[[K_LOG_COND_CAP, K_LOG_ERR_CAP]]
+        self.score[mask] = self.consts[[K_LOG_COND_CAP, K_LOG_ERR_CAP, K_LOG_ERR_CAP]]
         self.rates_obs[mask] = initial[mask, None, :]
         obs = np.empty((index.size, self.obs_size), dtype=np.float32)
         _observe_kernel(
@@ -526,7 +624,8 @@ class EpisodeBatch:
             self.jet_seconds, self.peak_rate, self.score, est.w_prev, est.lin, est.g_prev, est.q,
             est.r_aug, est.corr, est.n_rows, self.theta_hat, self.theta_sd, self.sv,
             self.status, self.rates_obs, self.eps, self.cond, reward, self.flags, self.fired, obs,
-            self.samples,
+            self.samples, self.info_group, self.sens_momentum, self.sens, self.fisher, self.crlb,
+            self.record_samples, self.record_commands,
         )  # fmt: skip
 
     def jets_allowed(self) -> np.ndarray:
@@ -571,6 +670,10 @@ class EpisodeBatch:
         if self.spec.compensate_bias:
             info["compensated"] = self.status[index, 1] > 0.5
             info["information_retained"] = self.status[index, 0]
+        if self.params.information:
+            info["crlb_I"] = self.crlb[index, 0]
+            if self.spec.estimate_com:
+                info["crlb_R"] = self.crlb[index, 1]
         return info
 
     def info_one(self, b: int) -> dict:
@@ -604,4 +707,31 @@ class EpisodeBatch:
         if self.spec.compensate_bias:
             info["compensated"] = bool(self.status[b, 1] > 0.5)
             info["information_retained"] = float(self.status[b, 0])
+        if self.params.information:
+            info["crlb_I"] = float(self.crlb[b, 0])
+            if self.spec.estimate_com:
+                info["crlb_R"] = float(self.crlb[b, 1])
         return info
+
+    def recording(self, b: int) -> EpisodeRecording:
+        """Body ``b``'s episode so far: its gyro samples, commands and true plant (the
+        params must keep the record)."""
+        if not self.params.record:
+            raise ValueError("this engine keeps no record of its episodes (params.record)")
+        steps = int(self.steps[b])
+        k = self.samples_per_step
+        measured = np.concatenate(
+            [self.initial_sample[b][None], self.record_samples[b, :steps].reshape(-1, 3)]
+        )
+        commands = np.repeat(self.record_commands[b, :steps], k, axis=0)  # per sample
+        return EpisodeRecording(
+            measured=measured,
+            moment_origin=commands[:, 0].copy(),
+            force=commands[:, 1].copy(),
+            inertia=self.inertia[b].copy(),
+            com=self.com[b].copy(),
+            dt=self.gyro.dt,
+            noise_sd=self.gyro.noise_sd,
+            n_substeps=self.params.n_substeps,
+            estimate_com=self.spec.estimate_com,
+        )

@@ -284,13 +284,14 @@ def accumulate_information(sens, n_dynamic, has_bias, info):
 @njit(cache=True)
 def output_error_pass(
     theta, measured, moment_origin, force, com, dt, n_substeps, n_com, n_torque, has_w0,
-    has_bias, first, last, jacobian, jtj, jtr,
+    has_bias, first, last, jacobian, jtj, jtr, predicted,
 ):  # fmt: skip
     """Simulate one body at ``theta`` and return sum_{k=first}^{last} |y_k - w_k - b|^2.
 
     With ``jacobian``, also J^T J into ``jtj`` (n, n) and J^T r into ``jtr`` (n,), r the
-    residuals (both overwritten). Returns inf if theta's inertia is not positive definite or
-    the simulation leaves the finite numbers.
+    residuals (both overwritten). If ``predicted`` (K+1, 3) is not empty, the model's gyro
+    samples w_k + b go there for k = first..last. Returns inf if theta's inertia is not
+    positive definite or the simulation leaves the finite numbers.
     """
     n = theta.shape[0]
     n_dynamic = n - (3 if has_bias else 0)
@@ -345,6 +346,8 @@ def output_error_pass(
                 return np.inf  # diverged (also catches NaN)
         if k < first:
             continue
+        if predicted.shape[0] > 0:
+            predicted[k, 0], predicted[k, 1], predicted[k, 2] = w[0] + bx, w[1] + by, w[2] + bz
         y = measured[k]
         r0, r1, r2 = y[0] - w[0] - bx, y[1] - w[1] - by, y[2] - w[2] - bz
         cost += r0 * r0 + r1 * r1 + r2 * r2
@@ -423,13 +426,14 @@ def _make_information_kernel(parallel: bool):
 
     def kernel(
         theta, measured, moment_origin, force, com, dt, n_substeps, n_com, n_torque, has_w0,
-        has_bias, first, last, info,
+        has_bias, first, last, jacobian, info, predicted,
     ):  # fmt: skip
         n = theta.shape[1]
         for b in loop(theta.shape[0]):
             output_error_pass(
                 theta[b], measured[b], moment_origin[b], force[b], com[b], dt, n_substeps,
-                n_com, n_torque, has_w0, has_bias, first, last, True, info[b], np.empty(n),
+                n_com, n_torque, has_w0, has_bias, first, last, jacobian, info[b], np.empty(n),
+                predicted[b],
             )  # fmt: skip
 
     return njit(cache=True, parallel=parallel)(kernel)
@@ -485,9 +489,24 @@ def information(model: OutputErrorModel, data: GyroData, theta, last: int | None
     kernel = _information_parallel if data.batch >= PARALLEL_MIN_BATCH else _information_serial
     kernel(
         theta, data.measured, data.moment_origin, data.force, data.com, data.dt,
-        data.n_substeps, *model.flags(), model.first_sample, last, info,
+        data.n_substeps, *model.flags(), model.first_sample, last, True, info,
+        np.zeros((data.batch, 0, 3)),
     )  # fmt: skip
     return info[:, model.free[:, None], model.free[None, :]]
+
+
+def predict(model: OutputErrorModel, data: GyroData, theta) -> np.ndarray:
+    """The model's gyro samples w_k + b at ``theta`` (B, n_params), rad/s (B, K+1, 3); the
+    samples before ``model.first_sample`` are zero."""
+    theta = _theta(model, data, theta)
+    predicted = np.zeros(data.measured.shape)
+    kernel = _information_parallel if data.batch >= PARALLEL_MIN_BATCH else _information_serial
+    kernel(
+        theta, data.measured, data.moment_origin, data.force, data.com, data.dt,
+        data.n_substeps, *model.flags(), model.first_sample, data.n_samples - 1, False,
+        np.zeros((data.batch, model.n_params, model.n_params)), predicted,
+    )  # fmt: skip
+    return predicted
 
 
 def _theta(model: OutputErrorModel, data: GyroData, theta) -> np.ndarray:

@@ -11,7 +11,8 @@ and its sensitivities once (`information.output_error_pass`), solves the damped 
 equations (J^T J + lambda diag J^T J) delta = J^T r by Cholesky and accepts the step if the
 cost falls (lambda / 10), else raises lambda (x 10). It stops when the undamped Gauss–Newton
 step is below `MLSettings.tolerance` in every parameter relative to its scale
-(`information.parameter_scale`): converged, at a stationary point of J.
+(`information.parameter_scale`), or could remove less than a millionth of the noise variance
+from the cost: converged, at a stationary point of J.
 
 The cost is not convex over a whole maneuver (a wrong inertia puts the simulated tumble out of
 phase), so the fit runs on growing windows of the data (`MLSettings.windows`), each started
@@ -125,13 +126,34 @@ def _small(step, scale, free, tolerance) -> bool:
     return True
 
 
+STATIONARY_FRACTION = 1e-6
+"""A Gauss–Newton step that could lower the cost by less than this times the noise variance
+moves the estimate by about sqrt(1e-6) = 1e-3 of its SD: the fit is at its minimum."""
+
+
+@njit(cache=True)
+def _decrement(step, jtr) -> float:
+    """The cost a Gauss–Newton step removes in the linear model: step . J^T r."""
+    acc = 0.0
+    for i in range(step.shape[0]):
+        acc += step[i] * jtr[i]
+    return acc
+
+
 @njit(cache=True)
 def fit_body(
     theta, scale, free, measured, moment_origin, force, com, dt, n_substeps, n_com, n_torque,
-    has_w0, has_bias, first, lasts, max_iterations, tolerance, initial_damping, jtj, status,
+    has_w0, has_bias, first, lasts, max_iterations, tolerance, initial_damping, noise_var,
+    jtj, status,
 ):  # fmt: skip
     """Levenberg–Marquardt on one body; ``theta`` (n,) holds the start and receives the
     estimate (the start again if the fit fails). ``lasts``: last sample of each window.
+
+    Converged at a stationary point: the Gauss–Newton step is below ``tolerance`` x scale in
+    every parameter, or (with noise) the cost it could still remove is below
+    `STATIONARY_FRACTION` x the noise variance, i.e. the estimate is within a thousandth of
+    its own SD of the minimum (a poorly conditioned fit cannot meet a step tolerance there:
+    rounding in J^T r keeps the step at that level).
 
     ``status`` (3,) receives [converged (0/1), iterations, final cost]; ``jtj`` (n, n) the
     J^T J at the estimate (for the SDs).
@@ -141,6 +163,7 @@ def fit_body(
     jtr, trial_jtr = np.empty(n), np.empty(n)
     trial_jtj = np.empty((n, n))
     step, trial = np.empty(n), np.empty(n)
+    no_prediction = np.empty((0, 3))
     iterations = 0
     converged = False
     cost = np.inf
@@ -153,7 +176,7 @@ def fit_body(
         converged = False
         cost = output_error_pass(
             theta, measured, moment_origin, force, com, dt, n_substeps, n_com, n_torque,
-            has_w0, has_bias, first, last, True, jtj, jtr,
+            has_w0, has_bias, first, last, True, jtj, jtr, no_prediction,
         )  # fmt: skip
         if not np.isfinite(cost):
             break
@@ -161,7 +184,10 @@ def fit_body(
         for _ in range(max_iterations):
             iterations += 1
             # At a stationary point the undamped step vanishes.
-            if _solve_damped(jtj, jtr, free, 0.0, step) and _small(step, scale, free, tol):
+            if _solve_damped(jtj, jtr, free, 0.0, step) and (
+                _small(step, scale, free, tol)
+                or _decrement(step, jtr) < STATIONARY_FRACTION * noise_var
+            ):
                 converged = True
                 break
             accepted = False
@@ -172,6 +198,7 @@ def fit_body(
                     trial_cost = output_error_pass(
                         trial, measured, moment_origin, force, com, dt, n_substeps, n_com,
                         n_torque, has_w0, has_bias, first, last, True, trial_jtj, trial_jtr,
+                        no_prediction,
                     )  # fmt: skip
                     if trial_cost <= cost:  # False for inf and NaN
                         theta[:] = trial
@@ -202,14 +229,14 @@ def _make_fit_kernel(parallel: bool):
 
     def kernel(
         theta, scale, free, measured, moment_origin, force, com, dt, n_substeps, n_com,
-        n_torque, has_w0, has_bias, first, lasts, max_iterations, tolerance, damping, jtj,
-        status,
+        n_torque, has_w0, has_bias, first, lasts, max_iterations, tolerance, damping, noise_var,
+        jtj, status,
     ):  # fmt: skip
         for b in loop(theta.shape[0]):
             fit_body(
                 theta[b], scale[b], free, measured[b], moment_origin[b], force[b], com[b], dt,
                 n_substeps, n_com, n_torque, has_w0, has_bias, first, lasts, max_iterations,
-                tolerance, damping, jtj[b], status[b],
+                tolerance, damping, noise_var, jtj[b], status[b],
             )  # fmt: skip
 
     return njit(cache=True, parallel=parallel)(kernel)
@@ -271,7 +298,8 @@ def fit(
     kernel(
         theta, scale, model.free, data.measured, data.moment_origin, data.force, data.com,
         data.dt, data.n_substeps, *model.flags(), model.first_sample, lasts,
-        settings.max_iterations, settings.tolerance, settings.initial_damping, jtj, status,
+        settings.max_iterations, settings.tolerance, settings.initial_damping,
+        data.noise_sd**2, jtj, status,
     )  # fmt: skip
     converged = status[:, 0] > 0.5
     info = jtj[:, model.free[:, None], model.free[None, :]]

@@ -97,3 +97,73 @@ def test_bad_arguments_are_named(kwargs, message):
     args.update(kwargs)
     with pytest.raises(ValueError, match=message):
         propagate(**args)
+
+
+# ----------------------------------------------------------------------------------------------
+# Sensitivities
+# ----------------------------------------------------------------------------------------------
+
+
+def _simulate_with_parameters(params, moments_origin, forces, dt, n_substeps, sensitivities):
+    """Rates after each interval for params = [I (6), R (3), tau (3), w0 (3)]; with
+    ``sensitivities`` also dw/dparams by `rk4_sensitivity_sample`."""
+    from massprops_env.core.dynamics import rk4_sample, rk4_sensitivity_sample
+    from massprops_env.core.params import theta_to_inertia
+
+    inertia = theta_to_inertia(params[:6])
+    inertia_inv = np.linalg.inv(inertia)
+    com, torque, w = params[6:9], params[9:12], params[12:15].copy()
+    sens = np.zeros((3, 15))
+    sens[:, 12:] = np.eye(3)
+    momentum, work, out = inertia @ sens, np.zeros((4, 3, 18)), np.zeros(3)
+    rates, jacobians = [], []
+    for m_origin, force in zip(moments_origin, forces, strict=True):
+        moment = m_origin - np.cross(com, force) + torque
+        if sensitivities:
+            rk4_sensitivity_sample(
+                w, momentum, inertia, inertia_inv, moment, force, dt, n_substeps, 3, 3, out,
+                sens, work,
+            )  # fmt: skip
+        else:
+            rk4_sample(w, inertia, inertia_inv, moment, dt, n_substeps, out)
+            w = out.copy()
+        rates.append(out.copy())
+        jacobians.append(sens.copy())
+    return np.array(rates), np.array(jacobians)
+
+
+def _sensitivity_case():
+    rng = np.random.default_rng(7)
+    from massprops_env.core.params import inertia_to_theta
+
+    params = np.concatenate(
+        [inertia_to_theta(NOMINAL.inertia), NOMINAL.com, [7e-4, -3e-4, 5e-4], [0.1, -0.2, 0.3]]
+    )
+    moments, forces = rng.normal(0, 2.0, (150, 3)), rng.normal(0, 3.6, (150, 3))
+    return params, moments, forces
+
+
+def test_sensitivities_match_central_differences_of_the_simulator():
+    """Every column (inertia entries, c.m., torque, initial rates) against central
+    differences with 1e-4 relative steps."""
+    params, moments, forces = _sensitivity_case()
+    _, analytic = _simulate_with_parameters(params, moments, forces, 0.02, 2, True)
+    for j in range(params.size):
+        step = 1e-4 * max(abs(params[j]), 1e-2)
+        up, down = params.copy(), params.copy()
+        up[j] += step
+        down[j] -= step
+        numeric = (
+            _simulate_with_parameters(up, moments, forces, 0.02, 2, False)[0]
+            - _simulate_with_parameters(down, moments, forces, 0.02, 2, False)[0]
+        ) / (2 * step)
+        scale = np.abs(analytic[:, :, j]).max()
+        assert scale > 0
+        assert np.abs(numeric - analytic[:, :, j]).max() < 1e-6 * scale, j
+
+
+def test_rates_integrated_with_their_sensitivities_are_the_rk4_rates():
+    params, moments, forces = _sensitivity_case()
+    with_sens, _ = _simulate_with_parameters(params, moments, forces, 0.02, 2, True)
+    plain, _ = _simulate_with_parameters(params, moments, forces, 0.02, 2, False)
+    np.testing.assert_allclose(with_sens, plain, rtol=1e-13, atol=1e-15)

@@ -1,0 +1,33 @@
+# The committed information-trained inertia policy (results/inertia_information): the
+# inertia env with the "information" reward (the decrease of log10 of the Cramér-Rao bound
+# of the data so far), the recipe of configs/train/inertia.yaml otherwise; best model by the
+# validation plants' median bound. 8M steps: about 40 minutes here beside the full-env run
+# (tracking the information halves the env's speed).
+env_id: MassProps/SaferInertia-v0
+env_kwargs:
+  observe_estimator: true
+  reward_mode: information
+n_envs: 16
+total_timesteps: 8000000
+seed: 0
+ppo:
+  learning_rate: 0.0003
+  n_steps: 256
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  net_arch: [128, 128]
+  activation_fn: tanh
+eval:
+  freq: 250000
+  n_episodes: 64
+  seed: 500000
+checkpoint_freq: 1000000
+normalize_observations: false
+torch_threads: 1
+env_threads: 1
