@@ -11,7 +11,9 @@ Errors are the paper's relative parameter errors, eps = |theta - theta_hat| / |t
 over the six inertia entries (eps(I)) and the three c.m. coordinates (eps(R)).
 
 A bias-compensated LSE (the core's errors-in-variables correction with the known noise SD, not
-in the paper) is run on cases 4n, 7n, 3n and 1n over the same seeds.
+in the paper) is run on cases 4n, 7n, 3n and 1n over the same seeds, and cases 1n, 3n, 4n and
+7n are set beside the information limit: the Cramér–Rao bounds of their data and the
+output-error maximum-likelihood estimate (`core.information`, `core.ml`).
 
 Run ``massprops reproduce --help`` (or ``python -m massprops_env.reproduce --help``).
 """
@@ -39,7 +41,9 @@ from massprops_env.core.estimator import (
     relative_error,
     solve_sqrt_information,
 )
+from massprops_env.core.information import GyroData, OutputErrorModel, cramer_rao
 from massprops_env.core.maneuvers import MANEUVERS
+from massprops_env.core.ml import estimate as ml_estimate
 from massprops_env.core.params import PARAMETER_NAMES, MassProperties
 from massprops_env.core.safer import COMMAND_NAMES, SaferModel, table1_comparison
 from massprops_env.core.simulate import Record, simulate_maneuver
@@ -83,6 +87,8 @@ CASES = (
 )
 CASE_NAMES = tuple(f"{case.number}{v}" for case in CASES for v in "dn")
 BIAS_CASES = ("4n", "7n", "3n", "1n")
+INFORMATION_CASES = ("1n", "3n", "4n", "7n")
+"""Noise cases set beside their Cramér–Rao bounds and the output-error ML estimate."""
 """Noise cases re-estimated with the bias-compensated LSE (3n beyond the issue's list: its plain
 error, 4x the paper's one realisation, is the noise bias)."""
 
@@ -259,6 +265,7 @@ def run_reproduction(n_seeds: int = DEFAULT_SEEDS) -> dict:
         {"cases": {"1d": {eps_I, eps_R, cond, ...}, "1n": {eps_I_median, eps_I_p10, eps_I_p90,
         eps_R_median, cond_median, n_seeds, ...}, ... all of `CASE_NAMES`},
         "bias_compensated": {each of `BIAS_CASES`: the noise keys, ratios, trusted, ...},
+        "information": {each of `INFORMATION_CASES`: `_information_summary`},
         "table1": the rows of `table1_comparison`}: eps in %, SDs in kg m^2 (sd_I) and cm
         (sd_R_cm), None where a quantity does not apply; no NaN or inf anywhere.
     """
@@ -276,9 +283,15 @@ def run_reproduction(n_seeds: int = DEFAULT_SEEDS) -> dict:
             spec = _bias_spec(case.spec)
             compensated = estimate_case(case, noisy, spec)
             bias[f"{case.number}n"] = _summarise_bias(plain, compensated, noisy.plants, spec)
+    information = {
+        f"{case.number}n": _information_summary(case, records[case.maneuver])
+        for case in CASES
+        if f"{case.number}n" in INFORMATION_CASES
+    }
     return {
         "cases": {name: cases[name] for name in CASE_NAMES},
         "bias_compensated": {name: bias[name] for name in BIAS_CASES},
+        "information": {name: information[name] for name in INFORMATION_CASES},
         "table1": table1_comparison(MODEL),
     }
 
@@ -303,6 +316,63 @@ def _summarise_bias(
         trusted=fraction == 1.0,
         information_retained_median=float(np.median(compensated.information_retained)),
         trust_threshold=spec.trust_threshold,
+    )
+    return summary
+
+
+def output_error_model(case: Case) -> OutputErrorModel:
+    """The ML model of a case: its parameters and known elements; a coast-only case fits the
+    coast alone, from unknown rates at its start."""
+    if not case.coast_only:
+        return OutputErrorModel(estimate_com=case.spec.estimate_com, known=case.spec.known)
+    coast_start, _ = MANEUVERS[case.maneuver].coast_windows()
+    return OutputErrorModel(
+        estimate_com=case.spec.estimate_com,
+        known=case.spec.known,
+        estimate_initial_rate=True,
+        first_sample=round(coast_start / MODEL.gyro.dt),
+    )
+
+
+def _information_summary(case: Case, pair: dict[str, Record]) -> dict:
+    """The case's Cramér–Rao bounds (the truth's, from the noise-free record: they do not
+    depend on the noise draw) and the median and RMS eps of LSE, bias-compensated LSE and ML
+    over the noisy records' seeds."""
+    clean, noisy = pair["d"], pair["n"]
+    model = output_error_model(case)
+    _, _, window, known = _inputs(case, case.spec, noisy)
+    data = GyroData.from_record(noisy, MODEL.gyro.noise_sd)
+    truth = np.array(
+        [p.theta[: model.n_params - 3 * model.estimate_initial_rate] for p in noisy.plants]
+    )
+    if model.estimate_initial_rate:
+        truth = np.hstack([truth, noisy.true_rates[:, model.first_sample]])
+    bounds = cramer_rao(model, GyroData.from_record(clean, MODEL.gyro.noise_sd), truth[:1])
+    fit = ml_estimate(model, data, known_values=known, in_window=window)
+    summary: dict = {"crlb_I": float(bounds.crlb_I[0])}
+    summary["crlb_R"] = None if bounds.crlb_R is None else float(bounds.crlb_R[0])
+    estimates = {
+        "lse": estimate_case(case, noisy).theta,
+        "bc": estimate_case(case, noisy, _bias_spec(case.spec)).theta,
+        "ml": fit.theta,
+    }
+    for name, theta in estimates.items():
+        eps_i = relative_error(theta[:, :6], truth[:, :6])
+        summary[f"eps_I_{name}_median"] = float(np.median(eps_i))
+        summary[f"eps_I_{name}_rms"] = float(np.sqrt(np.mean(eps_i**2)))
+        if case.spec.estimate_com:
+            eps_r = relative_error(theta[:, 6:9], truth[:, 6:9])
+            summary[f"eps_R_{name}_median"] = float(np.median(eps_r))
+            summary[f"eps_R_{name}_rms"] = float(np.sqrt(np.mean(eps_r**2)))
+        else:
+            summary[f"eps_R_{name}_median"] = summary[f"eps_R_{name}_rms"] = None
+    summary["ml_converged_fraction"] = float(np.mean(fit.converged))
+    summary["efficiency_I"] = summary["crlb_I"] / summary["eps_I_ml_rms"]
+    summary["efficiency_R"] = (
+        None if summary["crlb_R"] is None else summary["crlb_R"] / summary["eps_R_ml_rms"]
+    )
+    summary["bias_compensated_trusted"] = bool(
+        estimate_case(case, noisy, _bias_spec(case.spec)).compensated.all()
     )
     return summary
 
@@ -445,6 +515,34 @@ def _bias_table(results: dict) -> str:
     return "\n".join([_grid(rows, header_rows=2), *notes])
 
 
+def _information_table(results: dict) -> str:
+    rows = [
+        ["case", "group", "crlb %", "eps %, median / RMS", "", "", "ML", "crlb / RMS"],
+        ["", "", "", "LSE", "bias-compensated", "ML", "converged", "(ML efficiency)"],
+    ]
+    for name in INFORMATION_CASES:
+        info = results["information"][name]
+        groups = [("I", "I")] + ([("R", "R")] if info["crlb_R"] is not None else [])
+        for label, key in groups:
+            cells = [
+                f"{_num(info[f'eps_{key}_{est}_median'])} / {_num(info[f'eps_{key}_{est}_rms'])}"
+                for est in ("lse", "bc", "ml")
+            ]
+            if not info["bias_compensated_trusted"]:
+                cells[1] = "untrusted (= LSE)"
+            rows.append(
+                [
+                    name if label == "I" else "",
+                    f"eps({label})",
+                    _num(info[f"crlb_{key}"]),
+                    *cells,
+                    f"{info['ml_converged_fraction']:.1%}" if label == "I" else "",
+                    f"{info[f'efficiency_{key}']:.2f}",
+                ]
+            )
+    return _grid(rows, header_rows=2)
+
+
 def _table1(results: dict) -> str:
     rows = [["command", "about c.m.: model", "paper", "about origin: model", "paper"]]
     cm_diff, origin_diff = 0.0, 0.0
@@ -489,6 +587,11 @@ def format_table(results: dict) -> str:
             "Bias-compensated LSE (beyond the paper: errors-in-variables correction for the known "
             f"0.1 deg/s noise), {n_seeds} seeds",
             _bias_table(results),
+            "The information limit (beyond the paper): the Cramér–Rao bound of the same data "
+            "(RMS relative error of an efficient\nestimator) beside the LSE, the bias-compensated "
+            f"LSE and the output-error maximum-likelihood estimate, {n_seeds} seeds\n"
+            "(3n: coast only, I23 known, the coast's initial rates estimated by ML)",
+            _information_table(results),
             "SAFER model vs Table 1 (moments, N m)",
             _table1(results),
         ]

@@ -7,7 +7,14 @@ import sys
 
 import pytest
 
-from massprops_env.reproduce import BIAS_CASES, CASE_NAMES, format_table, main, run_reproduction
+from massprops_env.reproduce import (
+    BIAS_CASES,
+    CASE_NAMES,
+    INFORMATION_CASES,
+    format_table,
+    main,
+    run_reproduction,
+)
 
 NOISE_FREE_KEYS = {"eps_I": float, "eps_R": (float, type(None)), "cond": float}
 NOISE_KEYS = {
@@ -17,6 +24,18 @@ NOISE_KEYS = {
     "eps_R_median": (float, type(None)),
     "cond_median": float,
     "n_seeds": int,
+}
+
+INFORMATION_KEYS = {
+    "crlb_I": float,
+    "crlb_R": (float, type(None)),
+    "eps_I_lse_median": float,
+    "eps_I_bc_median": float,
+    "eps_I_ml_median": float,
+    "eps_I_ml_rms": float,
+    "eps_R_ml_median": (float, type(None)),
+    "eps_R_ml_rms": (float, type(None)),
+    "ml_converged_fraction": float,
 }
 
 
@@ -100,6 +119,19 @@ def test_single_spin_up_compensation_is_flagged_untrusted(results):
 
 
 @pytest.mark.slow
+@pytest.mark.slow
+@pytest.mark.parametrize("name", INFORMATION_CASES)
+def test_ml_is_efficient_on_the_reproduction_cases(results, name):
+    """The information issue's target: ML's RMS eps within 1.25x the bound (one plant, 200
+    seeds), converged on every seed, and far below the paper's LSE where the noise biases it."""
+    info = results["information"][name]
+    assert info["ml_converged_fraction"] == 1.0
+    assert info["eps_I_ml_rms"] <= 1.25 * info["crlb_I"]
+    if info["crlb_R"] is not None:
+        assert info["eps_R_ml_rms"] <= 1.25 * info["crlb_R"]
+    assert info["eps_I_ml_median"] < info["eps_I_lse_median"] / 5
+
+
 def test_table_prints_every_case_beside_the_paper(results):
     table = format_table(results)
     lines = table.splitlines()
@@ -109,6 +141,7 @@ def test_table_prints_every_case_beside_the_paper(results):
         assert paper_value in table
     assert "matches Table 1 exactly" in table
     assert "about the origin it\ndiffers" in table
+    assert "The information limit" in table and "untrusted (= LSE)" in table
     rows = [row for row in results["table1"] if row["origin_paper"] is not None]
     assert rows and all(row["cm_model"] == pytest.approx(row["cm_paper"]) for row in rows)
     assert any(row["origin_model"] != pytest.approx(row["origin_paper"], abs=1e-3) for row in rows)
@@ -153,6 +186,12 @@ def test_json_has_the_required_structure_and_the_same_numbers(tmp_path, results,
     assert isinstance(data["cases"]["7n"]["eps_R_median"], float)
     assert data["cases"]["1d"]["eps_R"] is None and data["cases"]["1n"]["eps_R_median"] is None
     assert data["cases"]["1n"]["n_seeds"] == 200
+    assert set(data["information"]) == set(INFORMATION_CASES)
+    for name in INFORMATION_CASES:
+        _assert_types(data["information"][name], INFORMATION_KEYS, f"information {name}")
+    assert isinstance(data["information"]["7n"]["crlb_R"], float)
+    assert data["information"]["4n"]["crlb_R"] is None
+    assert data["information"]["4n"]["eps_R_ml_median"] is None
     _assert_finite(data)
     assert data == results  # the JSON holds exactly the numbers run_reproduction returns
 
