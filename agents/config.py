@@ -127,6 +127,9 @@ class TrainConfig:
             saved in the run folder).
         torch_threads: torch intra-op threads (1: fastest on this 2-core machine).
         env_threads: numba threads for stepping the envs (1: they alternate with PPO's update).
+        time_limit_minutes: stop training after this much wall time even if fewer than
+            ``total_timesteps`` steps were taken (0: no limit); the run is then finished as
+            usual (final validation, final model, summary).
     """
 
     env_id: str
@@ -140,6 +143,7 @@ class TrainConfig:
     normalize_observations: bool = False
     torch_threads: int = 1
     env_threads: int = 1
+    time_limit_minutes: float = 0.0
 
     def __post_init__(self) -> None:
         _check_numbers(self)
@@ -149,6 +153,10 @@ class TrainConfig:
         )
         _require(self.torch_threads >= 1, "torch_threads", self.torch_threads, "must be at least 1")
         _require(self.env_threads >= 1, "env_threads", self.env_threads, "must be at least 1")
+        _require(
+            self.time_limit_minutes >= 0,
+            "time_limit_minutes", self.time_limit_minutes, "must be non-negative (0: none)",
+        )  # fmt: skip
 
     def as_dict(self) -> dict[str, Any]:
         """YAML-friendly form (what the run folder freezes)."""

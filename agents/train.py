@@ -196,7 +196,8 @@ def train(
         model = PPO.load(
             resume_model(resume), env=venv, device="cpu", tensorboard_log=str(run_dir / "tb")
         )
-        remaining = config.total_timesteps - model.num_timesteps
+        done_before = model.num_timesteps
+        remaining = config.total_timesteps - done_before
         if remaining <= 0:
             raise ValueError(
                 f"--resume: the model has trained {model.num_timesteps} steps already; "
@@ -207,8 +208,10 @@ def train(
             "MlpPolicy", venv, seed=config.seed, device="cpu", verbose=0,
             tensorboard_log=str(run_dir / "tb"), **config.ppo.sb3_kwargs(),
         )  # fmt: skip
-        remaining = config.total_timesteps
+        done_before, remaining = 0, config.total_timesteps
     callbacks = [make_validation_callback(config, run_dir, vecnormalize)]
+    if config.time_limit_minutes > 0:
+        callbacks.append(make_time_limit_callback(60.0 * config.time_limit_minutes))
     if config.checkpoint_freq > 0:
         callbacks.append(
             CheckpointCallback(
@@ -235,12 +238,28 @@ def train(
     summary = {
         "timesteps": int(model.num_timesteps),
         "wall_seconds": round(seconds, 1),
-        "steps_per_second": round(remaining / seconds, 1),
+        "steps_per_second": round((model.num_timesteps - done_before) / seconds, 1),
+        "stopped_by_time_limit": bool(model.num_timesteps - done_before < remaining),
         "best_validation_score": callbacks[0].best,
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     venv.close()
     return run_dir / "final_model.zip"
+
+
+def make_time_limit_callback(seconds: float):
+    """A callback that stops ``learn`` once ``seconds`` of wall time have passed since
+    training began (the run then ends as usual)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class _TimeLimit(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.start = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            return time.perf_counter() - self.start < seconds
+
+    return _TimeLimit()
 
 
 def resume_dir(path: Path) -> Path:

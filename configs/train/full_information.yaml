@@ -2,13 +2,13 @@
 # env (inertia and c.m.) with the "information" reward (the decrease of log10 of the
 # Cramér-Rao bounds of the data so far, mean over the two groups), the recipe of
 # configs/train/full.yaml otherwise; best model by the validation plants' median bound.
-# 7M steps: about 40 minutes here beside the inertia run.
+# Trained for 42 minutes of wall time beside the inertia run.
 env_id: MassProps/SaferMassProps-v0
 env_kwargs:
   observe_estimator: true
   reward_mode: information
 n_envs: 16
-total_timesteps: 7000000
+total_timesteps: 20000000
 seed: 0
 ppo:
   learning_rate: 0.0003
@@ -31,3 +31,4 @@ checkpoint_freq: 1000000
 normalize_observations: false
 torch_threads: 1
 env_threads: 1
+time_limit_minutes: 42

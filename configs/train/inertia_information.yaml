@@ -1,14 +1,15 @@
 # The committed information-trained inertia policy (results/inertia_information): the
 # inertia env with the "information" reward (the decrease of log10 of the Cramér-Rao bound
 # of the data so far), the recipe of configs/train/inertia.yaml otherwise; best model by the
-# validation plants' median bound. 8M steps: about 40 minutes here beside the full-env run
-# (tracking the information halves the env's speed).
+# validation plants' median bound. Trained for 42 minutes of wall time (the step count is
+# what that allows here beside the full-env run: tracking the information halves the env's
+# speed).
 env_id: MassProps/SaferInertia-v0
 env_kwargs:
   observe_estimator: true
   reward_mode: information
 n_envs: 16
-total_timesteps: 8000000
+total_timesteps: 20000000
 seed: 0
 ppo:
   learning_rate: 0.0003
@@ -31,3 +32,4 @@ checkpoint_freq: 1000000
 normalize_observations: false
 torch_threads: 1
 env_threads: 1
+time_limit_minutes: 42
