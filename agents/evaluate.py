@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import multiprocessing
 import sys
@@ -26,6 +27,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from agents.estimators import parse_estimators
 from agents.rollout import (
     CoastPolicy,
     EpisodeResults,
@@ -146,8 +148,11 @@ def make_policy(spec: str, env_id: str, env_kwargs: dict[str, Any]):
 
 @dataclass(frozen=True, eq=False)
 class PolicyResult:
+    """One policy's episodes and, with ``--estimators``, every estimator's outcome on them."""
+
     name: str
     results: EpisodeResults
+    estimates: dict | None = None
 
     def summary(self, reference_median: float) -> dict[str, Any]:
         r = self.results
@@ -167,7 +172,12 @@ class PolicyResult:
 
 
 def _evaluate_one(
-    spec: str, env_id: str, env_kwargs: dict[str, Any], seeds: tuple[int, int], threads: int | None
+    spec: str,
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    seeds: tuple[int, int],
+    threads: int | None,
+    estimators: tuple[str, ...] = (),
 ):
     from massprops_env.vector_env import SaferVectorEnv
 
@@ -178,9 +188,19 @@ def _evaluate_one(
         numba.set_num_threads(threads)
         torch.set_num_threads(threads)
     start, count = seeds
-    env = SaferVectorEnv(num_envs=count, **env_kwargs)
+    rollout_kwargs = dict(env_kwargs)
+    if estimators:  # the same episodes, recorded, with their bounds
+        rollout_kwargs.update(record_episode=True, track_information=True)
+    env = SaferVectorEnv(num_envs=count, **rollout_kwargs)
     policy = make_policy(spec, env_id, env_kwargs)
-    return PolicyResult(policy_name(spec), rollout(policy, env, seed=start))
+    results = rollout(policy, env, seed=start)
+    estimates = None
+    if estimators:
+        from agents.estimators import estimate_episodes
+
+        estimates = estimate_episodes(results.recordings, estimators)
+        results = dataclasses.replace(results, recordings=None)  # not worth shipping back
+    return PolicyResult(policy_name(spec), results, estimates)
 
 
 def evaluate_policies(
@@ -189,15 +209,18 @@ def evaluate_policies(
     env_kwargs: dict[str, Any],
     seeds: tuple[int, int],
     processes: int = 1,
+    estimators: tuple[str, ...] = (),
 ) -> dict[str, PolicyResult]:
-    """Evaluate every spec (plus the triple spin-up) on the same plants; by name, in order."""
+    """Evaluate every spec (plus the triple spin-up) on the same plants; by name, in order.
+
+    With ``estimators`` (see `agents.estimators`), every policy's episodes are also estimated
+    by each of them from the same recorded gyro data."""
     specs = list(dict.fromkeys([*specs, REFERENCE] if REFERENCE not in specs else specs))
     for spec in specs:
         check_policy_spec(spec)
         trained = run_env_config(spec)
         if trained is not None and (
-            trained[0] != env_id
-            or EnvConfig(**_tupled(trained[1])) != EnvConfig(**_tupled(env_kwargs))
+            trained[0] != env_id or _episodes_of(trained[1]) != _episodes_of(env_kwargs)
         ):
             raise ValueError(
                 f"{spec!r} was trained on {trained[0]} with other env kwargs than this "
@@ -207,11 +230,25 @@ def evaluate_policies(
         # spawn, not fork: a forked child of a process that ran numba's OpenMP threads can hang.
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=processes, mp_context=context) as pool:
-            futures = [pool.submit(_evaluate_one, s, env_id, env_kwargs, seeds, 1) for s in specs]
+            futures = [
+                pool.submit(_evaluate_one, s, env_id, env_kwargs, seeds, 1, estimators)
+                for s in specs
+            ]
             done = [f.result() for f in futures]
     else:
-        done = [_evaluate_one(s, env_id, env_kwargs, seeds, None) for s in specs]
+        done = [_evaluate_one(s, env_id, env_kwargs, seeds, None, estimators) for s in specs]
     return {result.name: result for result in done}
+
+
+NEUTRAL_FIELDS = ("reward_mode", "track_information", "record_episode")
+"""Env kwargs that change neither the plants, the dynamics nor what a policy observes: a
+policy trained with other values is evaluated on the same episodes."""
+
+
+def _episodes_of(kwargs: dict[str, Any]) -> EnvConfig:
+    """The env config with the `NEUTRAL_FIELDS` at their defaults."""
+    config = EnvConfig(**_tupled(kwargs))
+    return dataclasses.replace(config, **{f: getattr(EnvConfig(), f) for f in NEUTRAL_FIELDS})
 
 
 def _tupled(kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -225,15 +262,24 @@ def summarize(
     results: dict[str, PolicyResult], env_id: str, seeds: tuple[int, int]
 ) -> dict[str, Any]:
     reference = float(np.median(results[REFERENCE].results.eps_I))
-    return {
-        "env_id": env_id,
-        "seeds": [seeds[0], seeds[1]],
-        "policies": {name: r.summary(reference) for name, r in results.items()},
-    }
+    policies = {name: r.summary(reference) for name, r in results.items()}
+    if results[REFERENCE].estimates is not None:
+        from agents.estimators import summarize as summarize_estimators
+
+        for name, r in results.items():
+            policies[name].update(
+                summarize_estimators(r.estimates, r.results.crlb_I, r.results.crlb_R)
+            )
+        if "ml" in results[REFERENCE].estimates:
+            triple_ml = policies[REFERENCE]["estimators"]["ml"]["eps_I_median"]
+            for p in policies.values():
+                p["ml_ratio_to_triple"] = p["estimators"]["ml"]["eps_I_median"] / triple_ml
+    return {"env_id": env_id, "seeds": [seeds[0], seeds[1]], "policies": policies}
 
 
 def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
-    """The comparison table (plain text, or Markdown)."""
+    """The comparison table (plain text, or Markdown); with estimators, the information
+    table after it (`format_information_table`)."""
     full = any(p["eps_R_median"] is not None for p in summary["policies"].values())
     headers = ["policy", "ε(I) median %", "mean", "p10", "p90"]
     headers += ["ε(R) median %"] if full else []
@@ -251,6 +297,56 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
         row += [_g(p["cond_median"]), f"{p['jet_seconds_mean']:.1f}", f"{p['peak_rate_deg_s']:.1f}"]
         row += [str(p["rate_violations"]), f"{p['ratio_to_triple']:.3f}"]
         rows.append(row)
+    start, count = summary["seeds"]
+    footer = (
+        f"{summary['env_id']}: {count} held-out plants and noise seeds "
+        f"{start}..{start + count - 1}, the same for every policy"
+    )
+    table = _render(headers, rows, markdown, None if markdown else footer)
+    if "estimators" in next(iter(summary["policies"].values())):
+        table += "\n\n" + format_information_table(summary, markdown)
+    return table
+
+
+ESTIMATOR_LABELS = {"lse": "LSE", "bias_compensated": "BC", "ml": "ML"}
+
+
+def format_information_table(summary: dict[str, Any], markdown: bool = False) -> str:
+    """Per policy: the median Cramér–Rao bound and, per estimator, the median eps, the RMS of
+    eps over the episode's own bound (1 for an efficient estimator) and the converged share."""
+    policies = summary["policies"]
+    first = next(iter(policies.values()))
+    names = list(first["estimators"])
+    full = first["crlb_R_median"] is not None
+    groups = ["I", "R"] if full else ["I"]
+    headers = ["policy"] + [f"crlb_{g} median %" for g in groups]
+    for est in names:
+        label = ESTIMATOR_LABELS[est]
+        headers += [f"{label} ε({g}) median %" for g in groups]
+        headers += [f"{label} RMS ε({g})/crlb" for g in groups] + [f"{label} conv."]
+    if "ml_ratio_to_triple" in first:
+        headers.append("ML ε(I) / triple's")
+    rows = []
+    for policy, p in policies.items():
+        row = [policy] + [_g(p[f"crlb_{g}_median"]) for g in groups]
+        for est in names:
+            e = p["estimators"][est]
+            row += [_g(e[f"eps_{g}_median"]) for g in groups]
+            row += [_g(e[f"eps_{g}_over_crlb_rms"]) for g in groups]
+            row.append(f"{100 * e['converged_fraction']:.1f} %")
+        if "ml_ratio_to_triple" in p:
+            row.append(f"{p['ml_ratio_to_triple']:.3f}")
+        rows.append(row)
+    footer = (
+        "crlb: the Cramér–Rao bound of each episode's data on its true plant (RMS relative "
+        "error of an efficient estimator);\nRMS ε/crlb: over the episodes, each divided by its "
+        "own bound (1 = efficient); LSE: the paper's, BC: bias-compensated, ML: output-error "
+        "maximum likelihood;\nconv.: LSE full rank, BC trusted, ML converged"
+    )
+    return _render(headers, rows, markdown, None if markdown else footer)
+
+
+def _render(headers: list[str], rows: list[list[str]], markdown: bool, footer: str | None) -> str:
     if markdown:
         lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -265,11 +361,8 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
         return "  ".join(aligned)
 
     out = [line(headers), line(["-" * w for w in widths])] + [line(r) for r in rows]
-    start, count = summary["seeds"]
-    out.append(
-        f"{summary['env_id']}: {count} held-out plants and noise seeds "
-        f"{start}..{start + count - 1}, the same for every policy"
-    )
+    if footer:
+        out.append(footer)
     return "\n".join(out)
 
 
@@ -284,14 +377,78 @@ def write_outputs(
 ) -> None:
     """evaluation.json, evaluation.csv, evaluation.md and the plots into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "evaluation.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out_dir / "evaluation.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     (out_dir / "evaluation.md").write_text(format_table(summary, markdown=True) + "\n")
     with (out_dir / "evaluation.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["policy", *RESULT_KEYS])
         for name, p in summary["policies"].items():
             writer.writerow([name, *("" if p[k] is None else p[k] for k in RESULT_KEYS)])
+    if "estimators" in next(iter(summary["policies"].values())):
+        with (out_dir / "estimators.csv").open("w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(
+                ["policy", "estimator", "crlb_I_median", "crlb_R_median", *ESTIMATOR_KEYS]
+            )
+            for name, p in summary["policies"].items():
+                for est, e in p["estimators"].items():
+                    cells = [
+                        p["crlb_I_median"],
+                        p["crlb_R_median"],
+                        *(e[k] for k in ESTIMATOR_KEYS),
+                    ]
+                    writer.writerow([name, est, *("" if c is None else c for c in cells)])
+        write_efficiency_plot(results, out_dir)
     write_plots(results, out_dir, config)
+
+
+ESTIMATOR_KEYS = (
+    "eps_I_median", "eps_I_rms", "eps_I_p90", "eps_R_median", "eps_R_rms",
+    "eps_I_over_crlb_rms", "eps_R_over_crlb_rms", "converged_fraction",
+)  # fmt: skip
+
+
+def write_efficiency_plot(results: dict[str, PolicyResult], out_dir: Path) -> None:
+    """eps_vs_crlb.png: every episode's eps(I) against its own bound, one colour per policy
+    and one marker per estimator; on the diagonal an estimator is efficient."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    markers = {"lse": "x", "bias_compensated": "+", "ml": "o"}
+    fig, ax = plt.subplots(figsize=(7.0, 5.2), dpi=110)
+    lows, highs = [], []
+    for color, (name, r) in enumerate(results.items()):
+        bound = r.results.crlb_I
+        ok = np.isfinite(bound)
+        if not ok.any():
+            continue
+        for est, e in r.estimates.items():
+            eps = np.maximum(e.eps_I[ok], 1e-6)
+            ax.scatter(
+                bound[ok], eps, s=9 if est == "ml" else 14, marker=markers[est],
+                color=f"C{color % 10}", alpha=0.6, linewidths=0.8,
+                facecolors="none" if est == "ml" else None,
+                label=f"{name}, {est}",
+            )  # fmt: skip
+            lows.append(min(bound[ok].min(), eps.min()))
+            highs.append(max(bound[ok].max(), eps.max()))
+    if lows:
+        span = [min(lows) / 2, max(highs) * 2]
+        ax.plot(span, span, "k-", lw=0.8, label="ε = crlb (efficient)")
+        ax.set_xlim(span)
+        ax.set_ylim(span)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("episode's Cramér–Rao bound crlb_I, %")
+    ax.set_ylabel("ε(I), %")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6, ncol=2, loc="upper left")
+    ax.set_title("Each episode's error against its own bound", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out_dir / "eps_vs_crlb.png")
+    plt.close(fig)
 
 
 def write_plots(results: dict[str, PolicyResult], out_dir: Path, config: EnvConfig) -> None:
@@ -375,15 +532,16 @@ def write_plots(results: dict[str, PolicyResult], out_dir: Path, config: EnvConf
 
 def evaluate_and_report(
     specs: list[str], env_id: str, env_kwargs: dict[str, Any], seeds: tuple[int, int],
-    out_dir: Path | None = None, processes: int = 1,
+    out_dir: Path | None = None, processes: int = 1, estimators: tuple[str, ...] = (),
 ) -> dict[str, Any]:  # fmt: skip
     """Evaluate, print the table, write the outputs (if ``out_dir``); returns the summary."""
-    results = evaluate_policies(specs, env_id, env_kwargs, seeds, processes)
+    results = evaluate_policies(specs, env_id, env_kwargs, seeds, processes, estimators)
     summary = summarize(results, env_id, seeds)
     print(format_table(summary))
     if out_dir is not None:
         write_outputs(summary, results, Path(out_dir), EnvConfig(**_tupled(env_kwargs)))
-        print(f"wrote {out_dir}/evaluation.json, .csv, .md, eps_box.png, episode.png")
+        extra = ", estimators.csv, eps_vs_crlb.png" if estimators else ""
+        print(f"wrote {out_dir}/evaluation.json, .csv, .md, eps_box.png, episode.png{extra}")
     return summary
 
 
@@ -422,6 +580,13 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         default=1,
         help="evaluate policies in this many processes (default 1)",
     )
+    parser.add_argument(
+        "--estimators",
+        metavar="NAMES",
+        help="also estimate every episode from its recorded gyro data with these estimators "
+        "(comma-separated: lse, bias_compensated, ml) and report each beside the episodes' "
+        "Cramér-Rao bounds (default: the env's own LSE only, as before)",
+    )
     return parser
 
 
@@ -435,18 +600,19 @@ def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int
             check_policy_spec(spec)
         if args.processes < 1:
             raise ValueError(f"--processes {args.processes}: must be at least 1")
+        estimators = () if args.estimators is None else parse_estimators(args.estimators)
         trained = next((c for c in map(run_env_config, args.policies) if c is not None), None)
         env_id = args.env_id or (trained[0] if trained else INERTIA_ENV_ID)
         base = trained[1] if trained and trained[0] == env_id else ENV_DEFAULTS[env_id].as_kwargs()
         overrides = dict(parse_env_kwarg(text) for text in args.env_kwarg)
         env_kwargs = EnvConfig.from_kwargs(base, **overrides).as_kwargs()
         summary = evaluate_and_report(
-            args.policies, env_id, env_kwargs, seeds, args.out, args.processes
+            args.policies, env_id, env_kwargs, seeds, args.out, args.processes, estimators
         )
     except (ValueError, argparse.ArgumentTypeError) as error:
         parser.error(str(error))
     if args.json is not None:
-        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+        args.json.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     return 0
 
 

@@ -1,0 +1,103 @@
+"""Every estimator on the same recorded episodes (`massprops evaluate --estimators`)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.estimators import ESTIMATORS, parse_estimators
+from agents.evaluate import evaluate_policies, main, summarize
+from massprops_env.config import ENV_DEFAULTS, FULL_ENV_ID, INERTIA_ENV_ID
+
+INERTIA = ENV_DEFAULTS[INERTIA_ENV_ID].as_kwargs()
+ESTIMATOR_KEYS = {
+    "eps_I_median", "eps_I_rms", "eps_I_p90", "eps_R_median", "eps_R_rms",
+    "eps_I_over_crlb_rms", "eps_R_over_crlb_rms", "converged_fraction",
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def inertia_results():
+    return evaluate_policies(
+        ["single", "coast"], INERTIA_ENV_ID, INERTIA, (100000, 12), estimators=ESTIMATORS
+    )
+
+
+def test_the_lse_on_the_recording_is_the_envs_own_estimate(inertia_results):
+    for result in inertia_results.values():
+        np.testing.assert_allclose(result.estimates["lse"].eps_I, result.results.eps_I, rtol=1e-7)
+
+
+def test_ml_is_near_the_bound_and_far_below_the_lse_on_the_single_spin_up(inertia_results):
+    single = inertia_results["single"]
+    bound = single.results.crlb_I
+    ml = single.estimates["ml"]
+    assert ml.converged.all()
+    assert np.sqrt(np.mean((ml.eps_I / bound) ** 2)) < 1.5
+    assert np.median(ml.eps_I) < np.median(single.estimates["lse"].eps_I) / 100
+    # The bias-compensated LSE does not trust itself there and reports the plain LSE.
+    assert not single.estimates["bias_compensated"].converged.any()
+
+
+def test_summary_has_the_information_keys_and_no_infinity(inertia_results):
+    summary = summarize(inertia_results, INERTIA_ENV_ID, (100000, 12))
+    for policy in summary["policies"].values():
+        assert set(policy["estimators"]) == set(ESTIMATORS)
+        for entry in policy["estimators"].values():
+            assert set(entry) == ESTIMATOR_KEYS
+        assert policy["crlb_R_median"] is None
+    coast = summary["policies"]["coast"]
+    assert coast["crlb_I_median"] is None  # no excitation: an infinite bound
+    assert coast["estimators"]["ml"]["converged_fraction"] == 0.0
+    assert summary["policies"]["triple"]["ml_ratio_to_triple"] == 1.0
+    json.dumps(summary, allow_nan=False)
+
+
+def test_full_env_reports_the_com_too():
+    results = evaluate_policies(
+        ["thrusting"], FULL_ENV_ID, ENV_DEFAULTS[FULL_ENV_ID].as_kwargs(), (100000, 4),
+        estimators=("ml",),
+    )  # fmt: skip
+    summary = summarize(results, FULL_ENV_ID, (100000, 4))
+    thrusting = summary["policies"]["thrusting"]
+    assert thrusting["crlb_R_median"] > 0 and thrusting["estimators"]["ml"]["eps_R_median"] > 0
+    # The triple spin-up fires couples only: its data hold no c.m. information.
+    triple = summary["policies"]["triple"]
+    assert triple["crlb_R_median"] is None
+    assert triple["estimators"]["ml"]["converged_fraction"] == 0.0
+
+
+def test_default_evaluation_output_is_unchanged():
+    summary = summarize(
+        evaluate_policies(["single"], INERTIA_ENV_ID, INERTIA, (5, 3)), INERTIA_ENV_ID, (5, 3)
+    )
+    assert all(
+        "estimators" not in p and "crlb_I_median" not in p for p in summary["policies"].values()
+    )
+
+
+def test_cli_writes_the_tables_and_the_plot(tmp_path, capsys):
+    out = tmp_path / "evaluation"
+    assert main(["single", "--seeds", "100000:3", "--estimators", "lse,ml", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "RMS ε(I)/crlb" in printed and "ML ε(I) / triple's" in printed
+    for name in ("evaluation.json", "estimators.csv", "eps_vs_crlb.png", "evaluation.md"):
+        assert (out / name).exists(), name
+    data = json.loads((out / "evaluation.json").read_text())
+    assert set(data["policies"]["single"]["estimators"]) == {"lse", "ml"}
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [("lse,kalman", "unknown estimator 'kalman'"), (" , ", "name at least one")],
+)
+def test_bad_estimator_names_are_named(text, message):
+    with pytest.raises(ValueError, match=message):
+        parse_estimators(text)
+
+
+def test_bad_estimator_on_the_command_line_is_an_argparse_error(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["single", "--estimators", "lsq"])
+    assert exit_info.value.code == 2
+    assert "unknown estimator 'lsq'" in capsys.readouterr().err
