@@ -84,14 +84,22 @@ def final_scores(env_config: EnvConfig, eps_i, eps_r, violated) -> np.ndarray:
     return np.where(violated, hi, score)
 
 
+OBJECTIVES = ("lse", "crlb")
+"""What an open-loop timeline is optimized for: the onboard LSE's final error, or the final
+Cramér–Rao bound of the data (A-optimal design: what an efficient estimator can reach)."""
+
+
 def evaluate_sequences(
-    env: SaferVectorEnv, seeds, actions: np.ndarray, rate_margin: float = 1.0
+    env: SaferVectorEnv, seeds, actions: np.ndarray, rate_margin: float = 1.0, objective="lse"
 ) -> np.ndarray:
     """Replay open-loop ``actions`` (N, T) or (N, T, 6) in ``env`` reset with ``seeds`` (N).
 
     Returns each env's `final_scores` of its first episode (N,), an episode whose peak |w|
-    exceeded ``rate_margin`` x the rate limit counting as violated.
+    exceeded ``rate_margin`` x the rate limit counting as violated. With ``objective="crlb"``
+    the scores are of the final bounds (``crlb_I``, ``crlb_R``: the env must track the
+    information) instead of the errors.
     """
+    keys = ("eps_I", "eps_R") if objective == "lse" else ("crlb_I", "crlb_R")
     n, steps = env.num_envs, env.config.max_episode_steps
     if actions.shape[:2] != (n, steps):
         raise ValueError(f"actions must start with shape {(n, steps)}, got {actions.shape}")
@@ -104,9 +112,9 @@ def evaluate_sequences(
         ended = (terminated | truncated) & ~done
         if ended.any():
             final = info["final_info"]
-            eps_i[ended] = final["eps_I"][ended]
-            if "eps_R" in final:
-                eps_r[ended] = final["eps_R"][ended]
+            eps_i[ended] = final[keys[0]][ended]
+            if keys[1] in final:
+                eps_r[ended] = final[keys[1]][ended]
             violated[ended] = final["rate_limit_exceeded"][ended] | (
                 final["peak_rate_deg_s"][ended] > limit
             )
@@ -227,6 +235,7 @@ def optimize_openloop(
     rate_margin: float = 0.95,
     seed: int = 0,
     plant_seed_base: int = TRAINING_SEED_BASE,
+    objective: str = "lse",
     verbose: bool = False,
 ) -> OpenLoopPlan:
     """Optimize a jet timeline by the cross-entropy method on ``n_plants`` training plants.
@@ -262,6 +271,9 @@ def optimize_openloop(
         rate_margin: share of the rate limit a training episode's peak |w| may reach.
         seed: seed of the sampling.
         plant_seed_base: first training-plant seed (keep it away from evaluation seeds).
+        objective: "lse" (the onboard LSE's final error) or "crlb" (the final Cramér–Rao
+            bound: optimal experiment design for an efficient estimator; the ``oed``
+            baseline).
         verbose: print the progress of every generation.
 
     Returns:
@@ -281,9 +293,12 @@ def optimize_openloop(
         raise ValueError(f"rate_margin={rate_margin!r}: must lie in (0, 1]")
     if not 0.0 < initial_coast_prob < 1.0:
         raise ValueError(f"initial_coast_prob={initial_coast_prob!r}: must lie in (0, 1)")
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective={objective!r}: must be one of {OBJECTIVES}")
     started = time.perf_counter()
     kwargs = resolve_env_kwargs(env_id, env_kwargs)
-    env = SaferVectorEnv(num_envs=population * n_plants, **kwargs)
+    tracking = {"track_information": True} if objective == "crlb" else {}
+    env = SaferVectorEnv(num_envs=population * n_plants, **{**kwargs, **tracking})
     config = env.config
     steps = config.max_episode_steps
     dims, choices = _choice_shape(config)
@@ -304,7 +319,7 @@ def optimize_openloop(
         candidates = np.minimum((u > cdf[None]).sum(axis=-1), choices - 1)
         replay = np.repeat(candidates, n_plants, axis=0)
         replay = replay[:, :, 0] if config.action_mode == "discrete" else replay
-        per_env = evaluate_sequences(env, env_seeds, replay, rate_margin).reshape(
+        per_env = evaluate_sequences(env, env_seeds, replay, rate_margin, objective).reshape(
             population, n_plants
         )
         scores = np.median(per_env, axis=1)
@@ -320,14 +335,14 @@ def optimize_openloop(
         if verbose:
             print(
                 f"generation {generation + 1}/{generations}: best {best_scores[0]:.3f} "
-                f"(eps {10 ** best_scores[0]:.4f} %), elite mean {best_scores.mean():.3f}"
+                f"({objective} {10 ** best_scores[0]:.4f} %), elite mean {best_scores.mean():.3f}"
             )
     actions = best_actions[0][:, 0] if config.action_mode == "discrete" else best_actions[0]
     settings = {
         "n_plants": n_plants, "population": population, "generations": generations,
         "elite": elite, "smoothing": smoothing, "min_prob": min_prob,
         "initial_coast_prob": initial_coast_prob, "rate_margin": rate_margin, "seed": seed,
-        "plant_seed_base": plant_seed_base,
+        "plant_seed_base": plant_seed_base, "objective": objective,
     }  # fmt: skip
     return OpenLoopPlan(
         env_id=env_id,
@@ -380,6 +395,7 @@ class OpenLoopPolicy:
 
 CRITERIA = ("logdet", "min_eig", "trace")
 LOOKAHEADS = ("interval", "coast")
+INFORMATION_MODELS = ("regressor", "fisher")
 COAST_RK4_STEP = 0.05
 """Largest RK4 step of the predicted coast, s (|w| <= ~1 rad/s: h |w| <= 0.05)."""
 
@@ -448,7 +464,11 @@ class GreedyPolicy:
             one sample at the rate limit (keeps A invertible while Phi is rank-deficient).
         per_jet_second: score firings by their gain over coasting per jet-second (no
             waiting then).
-        wait_steps: W above; None: 1 in the inertia env, 0 in the full env.
+        wait_steps: W above; None: 1 in the inertia env, 0 in the full env (the regressor
+            planner only).
+        information: "regressor" (steps 2-3 above: the onboard LSE's information) or
+            "fisher" (the ``greedy_crlb`` baseline: the Fisher information of the rates
+            themselves, whose inverse is the Cramér–Rao bound; see `_fisher_scores`).
         name: the policy's name in evaluations.
     """
 
@@ -463,8 +483,12 @@ class GreedyPolicy:
         prior_sd: float = 1.0,
         per_jet_second: bool = False,
         wait_steps: int | None = None,
+        information: str = "regressor",
         name: str = "greedy",
     ):
+        if information not in INFORMATION_MODELS:
+            raise ValueError(f"information={information!r}: must be one of {INFORMATION_MODELS}")
+        self.information = information
         if criterion not in CRITERIA:
             raise ValueError(f"criterion={criterion!r}: must be one of {CRITERIA}")
         if lookahead not in LOOKAHEADS:
@@ -521,6 +545,13 @@ class GreedyPolicy:
         self._scale = scale
         sigma = self._spec.noise_sd * engine.rate_limit * np.linalg.norm(nominal.theta[:6])
         self._prior = (sigma / self.prior_sd) ** 2
+        if self.information == "fisher":
+            n, p = env.num_envs, self._spec.n_params
+            self._twin_w = np.zeros((n, 3))
+            self._twin_momentum = np.zeros((n, 3, p))
+            self._twin_info = np.zeros((n, p, p))
+            self._last_fired = None
+            self._wait = 0
         self.planning_time_s = 0.0
 
     def _score(self, r_aug, extra=None, weight=1.0) -> np.ndarray:
@@ -531,14 +562,7 @@ class GreedyPolicy:
             rc = extra[:, :p, :p] * self._scale[None, None, :]
             info += weight * np.einsum("bki,bkj->bij", rc, rc)
         info += self._prior * np.eye(p)[None]
-        if self.criterion == "logdet":
-            return np.linalg.slogdet(info)[1]
-        if self.criterion == "min_eig":
-            return np.log(np.maximum(np.linalg.eigvalsh(info)[:, 0], 1e-300))
-        cov = np.linalg.inv(info)
-        diag = np.einsum("bii->bi", cov)
-        groups = [slice(0, 6), slice(6, None)] if p > 6 else [slice(0, p)]
-        return -np.mean([np.log(diag[:, g].sum(axis=1)) for g in groups], axis=0)
+        return self._criterion(info)
 
     def _planning_estimator(self, batch, dt, source: EstimatorBatch, repeat: int, r_aug=True):
         est = EstimatorBatch(self._spec, batch, dt, np.zeros((batch, 3)))
@@ -604,8 +628,91 @@ class GreedyPolicy:
         score = self._score(est.r_aug, extra, float(self._stride)).reshape(n, c)
         return score, peak.reshape(n, c)
 
+    def _fisher_scores(self, env, after) -> tuple[np.ndarray, np.ndarray]:
+        """Scores and predicted peak |w| (N, C) of each command by the Fisher information.
+
+        The planner keeps a twin of every body: the nominal plant, from rest, under the
+        commands it fired, integrated with its sensitivities (`information.
+        sensitivity_rollout`), so that its information F (J^T J) of the data so far is what
+        the nominal plant would have given. A candidate adds its interval's samples and, with
+        the coast lookahead, the coast to the episode's end sampled every ``coast_dt`` s
+        (each sample standing for coast_dt / dt). The score is ``criterion`` on
+        A = D F D / s^2 + I / prior_sd^2, the information of the parameters relative to their
+        nominal norms (D) with the gyro's noise s: for "trace", minus the mean over groups of
+        log trace A^-1, whose square root is the relative Cramér–Rao bound.
+        """
+        from massprops_env.core.information import sensitivity_rollout
+
+        engine = env.engine
+        config = env.config
+        n, c = env.num_envs, self._rows.size
+        b = n * c
+        k = engine.samples_per_step
+        n_com = 3 if self._spec.estimate_com else 0
+        allowed = engine.jets_allowed()
+        m_origin = engine.table.moment_origin[self._rows[None, :], allowed[:, None]]
+        force = engine.table.force[self._rows[None, :], allowed[:, None]]
+        moment = moment_about_com(m_origin, force, self._com)  # about the nominal c.m.
+        inertia = np.ascontiguousarray(np.broadcast_to(self._inertia, (b, 3, 3)))
+        inertia_inv = np.ascontiguousarray(np.broadcast_to(self._inertia_inv, (b, 3, 3)))
+        w = np.repeat(self._twin_w, c, axis=0)
+        momentum = np.repeat(self._twin_momentum, c, axis=0)
+        info = np.repeat(self._twin_info, c, axis=0)
+        peak = sensitivity_rollout(
+            w, momentum, inertia, inertia_inv,
+            np.repeat(moment.reshape(b, 1, 3), k, axis=1),
+            np.repeat(force.reshape(b, 1, 3), k, axis=1),
+            self._dt, config.n_substeps, n_com, 1.0, info,
+        )  # fmt: skip
+        horizon = int(
+            np.floor(max(int(np.max(after)), 0) * config.decision_interval / self.coast_dt)
+        )
+        if self.lookahead == "coast" and horizon > 0:
+            coast_dt = self._stride * self._dt
+            substeps = max(1, int(np.ceil(coast_dt / COAST_RK4_STEP - 1e-9)))
+            zeros = np.zeros((b, horizon, 3))
+            coast_peak = sensitivity_rollout(
+                w, momentum, inertia, inertia_inv, zeros, zeros, coast_dt, substeps, n_com,
+                float(self._stride), info,
+            )  # fmt: skip
+            peak = np.maximum(peak, coast_peak)
+        scale = engine.theta_scale
+        relative = info * scale[None, :, None] * scale[None, None, :] / self._spec.noise_sd**2
+        relative += np.eye(scale.size)[None] / self.prior_sd**2
+        return self._criterion(relative).reshape(n, c), peak.reshape(n, c)
+
+    def _criterion(self, info: np.ndarray) -> np.ndarray:
+        """``criterion`` on information matrices (B, p, p) of normalized parameters."""
+        p = info.shape[-1]
+        if self.criterion == "logdet":
+            return np.linalg.slogdet(info)[1]
+        if self.criterion == "min_eig":
+            return np.log(np.maximum(np.linalg.eigvalsh(info)[:, 0], 1e-300))
+        diag = np.einsum("bii->bi", np.linalg.inv(info))
+        groups = [slice(0, 6), slice(6, None)] if p > 6 else [slice(0, p)]
+        return -np.mean([np.log(diag[:, g].sum(axis=1)) for g in groups], axis=0)
+
+    def _advance_twin(self, env) -> None:
+        """Move the fisher planner's twins over the interval just fired."""
+        from massprops_env.core.information import sensitivity_rollout
+
+        if self._last_fired is None:
+            return
+        moment, force = self._last_fired
+        n, k = env.num_envs, env.engine.samples_per_step
+        sensitivity_rollout(
+            self._twin_w, self._twin_momentum,
+            np.ascontiguousarray(np.broadcast_to(self._inertia, (n, 3, 3))),
+            np.ascontiguousarray(np.broadcast_to(self._inertia_inv, (n, 3, 3))),
+            np.repeat(moment[:, None], k, axis=1), np.repeat(force[:, None], k, axis=1),
+            self._dt, env.config.n_substeps, 3 if self._spec.estimate_com else 0, 1.0,
+            self._twin_info,
+        )  # fmt: skip
+
     def act(self, obs: np.ndarray, env: SaferVectorEnv) -> np.ndarray:
         started = time.perf_counter()
+        if self.information == "fisher":
+            return self._act_fisher(env, started)
         engine = env.engine
         config = env.config
         n, c = env.num_envs, self._rows.size
@@ -648,12 +755,30 @@ class GreedyPolicy:
         self.planning_time_s += time.perf_counter() - started
         return self._candidates[best]
 
+    def _act_fisher(self, env, started: float) -> np.ndarray:
+        engine = env.engine
+        self._advance_twin(env)
+        limit = self.rate_margin * engine.rate_limit
+        valid = engine.table.requested_jets[self._rows][None, :] <= engine.jets_allowed()[:, None]
+        after = env.config.max_episode_steps - engine.steps - 1
+        score, peak = self._fisher_scores(env, after)
+        feasible = valid & (peak <= limit)
+        feasible[:, 0] = True
+        best = np.argmax(np.where(feasible, score, -np.inf), axis=1)
+        allowed = engine.jets_allowed()
+        rows = self._rows[best]
+        m_origin = engine.table.moment_origin[rows, allowed]
+        force = engine.table.force[rows, allowed]
+        self._last_fired = (moment_about_com(m_origin, force, self._com), force)
+        self.planning_time_s += time.perf_counter() - started
+        return self._candidates[best]
+
 
 # ----------------------------------------------------------------------------------------------
 # Registry
 # ----------------------------------------------------------------------------------------------
 
-BASELINES = ("greedy", "openloop")
+BASELINES = ("greedy", "openloop", "oed", "greedy_crlb")
 
 
 def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = None, **options):
@@ -663,7 +788,11 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = No
       optimized for another env id or a different action mode, decision interval or episode
       length); otherwise `optimize_openloop` runs with the other ``options``, and with
       ``save_path=...`` the plan is saved there.
-    - ``"greedy"``: `GreedyPolicy` (``options`` are its arguments).
+    - ``"oed"``: as ``"openloop"`` with ``objective="crlb"``: the timeline optimized for the
+      final Cramér–Rao bound (optimal experiment design) instead of the LSE's error.
+    - ``"greedy"``: `GreedyPolicy` (``options`` are its arguments); ``"greedy_crlb"`` the
+      same planner scoring the predicted Fisher information of the rates
+      (``information="fisher"``).
 
     Raises ValueError for an unknown name (listing the known ones), an unknown env id or
     invalid options.
@@ -673,7 +802,11 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = No
     kwargs = resolve_env_kwargs(env_id, env_kwargs)
     if name == "greedy":
         return GreedyPolicy(**options)
+    if name == "greedy_crlb":
+        return GreedyPolicy(**{"information": "fisher", "name": "greedy_crlb", **options})
     options = dict(options)
+    if name == "oed":
+        options.setdefault("objective", "crlb")
     plan_path, save_path = options.pop("plan_path", None), options.pop("save_path", None)
     if plan_path is not None:
         if options:
@@ -697,4 +830,4 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = No
         plan = optimize_openloop(env_id, env_kwargs, **options)
         if save_path is not None:
             plan.save(save_path)
-    return OpenLoopPolicy(plan)
+    return OpenLoopPolicy(plan, name="oed" if plan.settings.get("objective") == "crlb" else name)

@@ -8,7 +8,9 @@ evaluated: every policy's median eps(I) is reported as a ratio to it.
 Policies: a trained model (a .zip, or a run folder: its best_model.zip, else final_model.zip;
 the run's env config is used), "single", "triple", "thrusting" (the paper's maneuvers),
 "random", "coast", "openloop" (a CEM-optimized jet timeline from training plants; or the path
-of a saved plan .json) and "greedy" (a model-based information planner).
+of a saved plan .json), "greedy" (a model-based information planner), and for the information
+limit "oed" (the timeline optimized for the Cramér–Rao bound) and "greedy_crlb" (the planner
+scoring the Fisher information of the rates).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from massprops_env.config import ENV_DEFAULTS, INERTIA_ENV_ID, EnvConfig
 
 SCRIPTED = ("single", "triple", "thrusting")
 SIMPLE = ("random", "coast")
-PLANNERS = ("openloop", "greedy")
+PLANNERS = ("openloop", "greedy", "oed", "greedy_crlb")
 KNOWN_NAMES = SCRIPTED + SIMPLE + PLANNERS
 REFERENCE = "triple"
 RESULT_KEYS = (

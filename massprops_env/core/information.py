@@ -577,3 +577,37 @@ def bounds(model: OutputErrorModel, info, theta, noise_sd: float) -> Bounds:
 def cramer_rao(model: OutputErrorModel, data: GyroData, theta) -> Bounds:
     """The Cramér–Rao bounds of ``data`` at the true parameters ``theta`` (B, n_params)."""
     return bounds(model, information(model, data, theta), theta, data.noise_sd)
+
+
+@njit(cache=True, parallel=True)
+def sensitivity_rollout(
+    w, momentum, inertia, inertia_inv, moment, force, dt, n_substeps, n_com, weight, info
+):  # fmt: skip
+    """Advance B bodies over K intervals with their sensitivities, adding up the information.
+
+    ``w`` (B, 3) and ``momentum`` (B, 3, p) = I S are advanced in place under ``moment``
+    (about the c.m.) and ``force`` (B, K, 3) held over each interval; weight x S^T S of every
+    sample is added to ``info`` (B, p, p) (a weight above 1 stands for samples left out of a
+    sparse sampling). Returns the peak |w| of each body (B,), rad/s.
+    """
+    batch, p = w.shape[0], momentum.shape[2]
+    peak = np.zeros(batch)
+    for b in prange(batch):
+        sens = np.empty((3, p))
+        work = np.empty((4, 3, p + 3))
+        out = np.empty(3)
+        for k in range(moment.shape[1]):
+            rk4_sensitivity_sample(
+                w[b], momentum[b], inertia[b], inertia_inv[b], moment[b, k], force[b, k], dt,
+                n_substeps, n_com, 0, out, sens, work,
+            )  # fmt: skip
+            peak[b] = max(peak[b], math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2))
+            for i in range(p):
+                for j in range(i, p):
+                    acc = weight * (
+                        sens[0, i] * sens[0, j] + sens[1, i] * sens[1, j] + sens[2, i] * sens[2, j]
+                    )
+                    info[b, i, j] += acc
+                    if j != i:
+                        info[b, j, i] += acc
+    return peak

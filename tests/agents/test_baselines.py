@@ -235,10 +235,55 @@ def test_make_baseline(tiny_plan, tmp_path):
 
 
 def test_make_baseline_unknown_names():
-    with pytest.raises(ValueError, match="known: greedy, openloop") as error:
+    with pytest.raises(ValueError, match="known: greedy, openloop, oed, greedy_crlb") as error:
         make_baseline("ppo-ish", INERTIA_ENV_ID, {})
     assert all(name in str(error.value) for name in BASELINES)
     with pytest.raises(ValueError, match="env_id"):
         make_baseline("greedy", "MassProps/Nope-v0", {})
     with pytest.raises(ValueError, match="unknown env kwarg"):
         make_baseline("greedy", INERTIA_ENV_ID, {"budget": 3})
+
+
+# ------------------------------------------------------------------ for the bound
+
+
+def test_oed_optimizes_the_bound_where_openloop_optimizes_the_lse_error():
+    """The same CEM with the final Cramér–Rao bound as its objective (optimal experiment
+    design). With one generation both searches draw the same candidates, so the oed plan's
+    bound on the training plants is the lowest of them, at most the LSE plan's."""
+    settings = {**TINY, "generations": 1}
+    oed = optimize_openloop(INERTIA_ENV_ID, {}, seed=3, objective="crlb", **settings)
+    lse = optimize_openloop(INERTIA_ENV_ID, {}, seed=3, **settings)
+    assert oed.settings["objective"] == "crlb" and lse.settings["objective"] == "lse"
+    env = _env(INERTIA_ENV_ID, 4, track_information=True)
+    seeds = list(oed.plant_seeds)
+
+    def bound_score(plan):
+        from agents.baselines import evaluate_sequences
+
+        actions = np.repeat(plan.actions[None], 4, axis=0)
+        return np.median(evaluate_sequences(env, seeds, actions, 0.95, objective="crlb"))
+
+    assert bound_score(oed) == pytest.approx(oed.objective)
+    assert bound_score(oed) <= bound_score(lse)
+    policy = make_baseline("oed", INERTIA_ENV_ID, {}, seed=3, **settings)
+    assert policy.name == "oed"
+    np.testing.assert_array_equal(policy.plan.actions, oed.actions)
+    with pytest.raises(ValueError, match="objective='eps'"):
+        optimize_openloop(INERTIA_ENV_ID, {}, objective="eps", **TINY)
+
+
+def test_greedy_crlb_plans_for_the_fisher_information_and_gets_a_lower_bound():
+    """The planner scoring the rates' Fisher information ends with a lower bound than the
+    one scoring the LSE's regressor, on the same plants, within the budget and the limit."""
+    env = _env(INERTIA_ENV_ID, 6, track_information=True)
+    bounds = {}
+    for name in ("greedy", "greedy_crlb"):
+        policy = make_baseline(name, INERTIA_ENV_ID, {})
+        _, info = _run_checking_masks(policy, env, seed=HELD_OUT)
+        bounds[name] = np.median(info["final_info"]["crlb_I"])
+        assert np.all(info["final_info"]["jet_seconds_used"] <= 30.0)
+    assert bounds["greedy_crlb"] < bounds["greedy"]
+    assert make_baseline("greedy_crlb", INERTIA_ENV_ID, {}).information == "fisher"
+    with pytest.raises(ValueError, match="information='kalman'"):
+        GreedyPolicy(information="kalman")
