@@ -48,13 +48,14 @@ from massprops_env.bench.envs import (
     MEMORY_ENVS,
     VECTOR_SIZES,
     bench_floor,
+    bench_information_cost,
     bench_memory,
     bench_single,
     bench_vector,
     bench_vector_passive_wait,
     bench_vector_serial,
 )
-from massprops_env.bench.estimator import bench_estimator
+from massprops_env.bench.estimator import bench_estimator, bench_ml
 from massprops_env.bench.reference import REFERENCE_ATOL, REFERENCE_RTOL, bench_reference
 from massprops_env.bench.timing import ENV_ID, FULL, MIB, QUICK, machine_info
 from massprops_env.config import EnvConfig
@@ -82,6 +83,14 @@ TARGETS = (
     Target("vector_256_over_single", "vector env N=256 / single env", ">=", 5.0, "x"),
     Target("vector_env_4096_memory_mib", "vector env N=4096 RSS increase", "<", 1024.0, "MiB"),
     Target("ppo_env_time_fraction", "PPO: share of wall time in the env", "<=", 0.15),
+    Target(
+        "information_step_cost_ratio",
+        "env step with / without the information, N=256",
+        "<=",
+        1.5,
+        "x",
+    ),
+    Target("ml_fit_ms", "ML fit of one 60 s episode (compiled)", "<=", 20.0, "ms"),
     Target("wall_time_s", "whole bench wall time (default sizes)", "<", 120.0, "s"),
 )
 
@@ -124,6 +133,9 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
     floor = bench_floor(sizes, seed)
     progress("estimator update")
     estimator = bench_estimator(sizes, seed)
+    progress("information: vector env N = 256 with and without it; ML fit")
+    information = bench_information_cost(sizes, seed)
+    ml = bench_ml(sizes, seed)
     machine = machine_info()  # after the parallel kernels ran (threading layer known)
     ppo = None
     if not skip_ppo:
@@ -137,6 +149,8 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
         "single_over_reference": single["steps_per_s"] / reference["steps_per_s"],
         "compiled_floor_steps_per_s": floor["steps_per_s"],
         "estimator_update_us": estimator["update_us"],
+        "information_step_cost_ratio": information["ratio"],
+        "ml_fit_ms": ml["fit_ms"],
         "estimator_update_python_us": estimator["python_update_us"],
         "estimator_fold_us": estimator["fold_us"],
         "rk4_interval_us": estimator["rk4_interval_us"],
@@ -159,6 +173,8 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
             "reference": {k: reference[k] for k in ("steps_per_s", "repeats")},
             "floor": floor,
             "estimator": estimator,
+            "information": information,
+            "ml": ml,
             "memory": memory,
             "ppo": ppo,
         },
@@ -317,6 +333,14 @@ def format_report(results: dict[str, Any]) -> str:
         (
             "estimator update: 50 samples + solve (Python API, B=1)",
             _number(r["estimator_update_python_us"], "us"),
+        ),
+        (
+            "vector env N=256 env-steps/s, information tracked",
+            _number(d["information"]["with_env_steps_per_s"]),
+        ),
+        (
+            f"ML fit iterations (triple spin-up), converged {d['ml']['converged']}",
+            str(d["ml"]["iterations"]),
         ),
         ("PPO steps/s (default training config, short run)", _number(r["ppo_steps_per_s"])),
     ]

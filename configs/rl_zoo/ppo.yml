@@ -28,6 +28,9 @@ MassProps/SaferInertia-v0:
     com_offset_m: 0.02
     estimator: lse
     observe_estimator: true
+    reward_mode: lse
+    track_information: false
+    record_episode: false
     gyro_noise_deg_s: 0.1
     gyro_bias_deg_s:
     - 0.0
@@ -70,6 +73,9 @@ MassProps/SaferMassProps-v0:
     com_offset_m: 0.02
     estimator: lse
     observe_estimator: true
+    reward_mode: lse
+    track_information: false
+    record_episode: false
     gyro_noise_deg_s: 0.1
     gyro_bias_deg_s:
     - 0.0

@@ -129,13 +129,16 @@ def bench_single(sizes: Sizes, seed: int) -> dict[str, Any]:
     return {"steps_per_s": best, "repeats": rates, "profile_us_per_step": layers}
 
 
-def _make_vector(n: int):
-    return gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+def _make_vector(n: int, **kwargs):
+    return gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
 
 
-def bench_vector(n: int, steps: int, sizes: Sizes, seed: int, profile: bool) -> dict[str, Any]:
-    """Env-steps/s of the native vector env with ``n`` envs, and optionally a profile."""
-    venv = _make_vector(n)
+def bench_vector(
+    n: int, steps: int, sizes: Sizes, seed: int, profile: bool, **kwargs
+) -> dict[str, Any]:
+    """Env-steps/s of the native vector env with ``n`` envs (env ``kwargs`` over the
+    defaults), and optionally a profile."""
+    venv = _make_vector(n, **kwargs)
     venv.reset(seed=seed)
     rng = np.random.default_rng(seed)
     actions = rng.integers(0, venv.single_action_space.n, size=(steps, n))  # not timed
@@ -172,6 +175,30 @@ def bench_vector(n: int, steps: int, sizes: Sizes, seed: int, profile: bool) -> 
         }
     venv.close()
     return out
+
+
+INFORMATION_ENVS = 256
+
+
+def bench_information_cost(sizes: Sizes, seed: int) -> dict[str, Any]:
+    """The cost of tracking the information: env-steps/s of the `INFORMATION_ENVS`-env
+    vector env without and with ``track_information`` (the sensitivities, the Fisher
+    information and the bounds every step), measured alternately in the same run."""
+    n, steps = INFORMATION_ENVS, sizes.vector_steps[INFORMATION_ENVS]
+    without, with_information = [], []
+    for _ in range(sizes.repeats):  # alternate, so that a disturbance hits both alike
+        small = Sizes(**{**vars(sizes), "repeats": 1})
+        without.append(bench_vector(n, steps, small, seed, False)["env_steps_per_s"])
+        with_information.append(
+            bench_vector(n, steps, small, seed, False, track_information=True)["env_steps_per_s"]
+        )
+    return {
+        "ratio": max(without) / max(with_information),
+        "without_env_steps_per_s": max(without),
+        "with_env_steps_per_s": max(with_information),
+        "repeats_without": without,
+        "repeats_with": with_information,
+    }
 
 
 def bench_vector_serial(n: int, steps: int, sizes: Sizes, seed: int) -> float:

@@ -166,3 +166,29 @@ def bench_estimator(sizes: Sizes, seed: int) -> dict[str, Any]:
         "python_update_us": 1e6 / python_best,
         "python_repeats_us": [1e6 / r for r in python_rates],
     }
+
+
+def bench_ml(sizes: Sizes, seed: int) -> dict[str, Any]:
+    """ms per maximum-likelihood fit of one 60 s triple spin-up (noise seed ``seed``, the
+    nominal plant): `core.ml.estimate` whole, its LSE starts included, one body (serial)."""
+    from massprops_env.core.information import GyroData, OutputErrorModel
+    from massprops_env.core.ml import estimate
+
+    model = EnvConfig().episode_params().model
+    record = simulate_maneuver(
+        MANEUVERS["triple"], model.nominal, [np.random.default_rng(seed)], model
+    )
+    data = GyroData.from_record(record, model.gyro.noise_sd)
+    fit_model = OutputErrorModel()
+    first = estimate(fit_model, data)  # compile / load the caches
+    times = []
+    for _ in range(sizes.micro_repeats):
+        begin = time.perf_counter()
+        result = estimate(fit_model, data)
+        times.append(1e3 * (time.perf_counter() - begin))
+    return {
+        "fit_ms": min(times),
+        "repeats_ms": times,
+        "iterations": int(result.iterations[0]),
+        "converged": bool(result.converged[0] and first.converged[0]),
+    }

@@ -1,5 +1,6 @@
 """Training: a tiny run end to end, determinism, save/load/resume, config and CLI errors."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -150,3 +151,18 @@ def test_observation_normalization_is_saved_and_used_by_evaluation(tmp_path):
     assert (run / "vecnormalize.pkl").exists() and (run / "best_vecnormalize.pkl").exists()
     policy = make_policy(str(run), config.env_id, config.env_kwargs)
     assert policy.obs_rms is not None and np.all(policy.obs_rms.var > 0)
+
+
+def test_a_time_limit_ends_training_early_and_finishes_the_run(tmp_path):
+    config = load_train_config(
+        None,
+        {"total_timesteps": 10_000_000, "n_envs": 4, "time_limit_minutes": 0.05},
+    )
+    config = dataclasses.replace(config, eval=dataclasses.replace(config.eval, n_episodes=4))
+    train(config, tmp_path / "run", progress_bar=False)
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["stopped_by_time_limit"] is True
+    assert 0 < summary["timesteps"] < 10_000_000 and summary["wall_seconds"] < 60
+    assert (tmp_path / "run" / "final_model.zip").exists()
+    with pytest.raises(ValueError, match="time_limit_minutes=-1"):
+        load_train_config(None, {"time_limit_minutes": -1})

@@ -18,6 +18,8 @@ REQUIRED = (
     "estimator_update_us",
     "ppo_env_time_fraction",
     "vector_env_4096_memory_mib",
+    "information_step_cost_ratio",
+    "ml_fit_ms",
 )
 
 
