@@ -94,7 +94,6 @@ def _estimate(name: str, data, estimate_com: bool) -> tuple[np.ndarray, np.ndarr
     from massprops_env.core.estimator import EstimatorSpec, estimate_batch
     from massprops_env.core.information import OutputErrorModel
     from massprops_env.core.ml import estimate as ml_estimate
-    from massprops_env.core.safer import moment_about_com
 
     if name in ("lse", "bias_compensated"):
         compensate = name == "bias_compensated"
@@ -103,11 +102,7 @@ def _estimate(name: str, data, estimate_com: bool) -> tuple[np.ndarray, np.ndarr
             compensate_bias=compensate,
             noise_sd=data.noise_sd if compensate else 0.0,
         )
-        moment = (
-            data.moment_origin
-            if estimate_com
-            else moment_about_com(data.moment_origin, data.force, data.com[:, None, :])
-        )
+        moment = data.estimator_moment(estimate_com)
         result = estimate_batch(spec, data.dt, data.measured, moment, data.force)
         ok = result.compensated if compensate else ~result.rank_deficient
         return result.theta, ok

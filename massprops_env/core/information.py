@@ -207,6 +207,13 @@ class GyroData:
             n_substeps=n_substeps,
         )
 
+    def estimator_moment(self, estimate_com: bool) -> np.ndarray:
+        """The moment the paper's LSE takes (B, K, 3), N m: about the body origin when it
+        estimates the c.m., else about the known c.m."""
+        if estimate_com:
+            return self.moment_origin
+        return self.moment_origin - np.cross(self.com[:, None, :], self.force)
+
     def check_fit(self, model: OutputErrorModel) -> None:
         """ValueError if ``model`` cannot be fitted to these data (too few samples)."""
         fitted = self.n_samples - model.first_sample
@@ -363,6 +370,27 @@ def output_error_pass(
 
 
 @njit(cache=True)
+def cholesky_in_place(a, floor) -> bool:
+    """Cholesky factor a = L L^T into the lower triangle of ``a`` (p, p); False (``a`` left
+    partly factored) if a pivot is not above ``floor``."""
+    p = a.shape[0]
+    for j in range(p):
+        d = a[j, j]
+        for k in range(j):
+            d -= a[j, k] * a[j, k]
+        if not d > floor:
+            return False
+        d = math.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, p):
+            acc = a[i, j]
+            for k in range(j):
+                acc -= a[i, k] * a[j, k]
+            a[i, j] = acc / d
+    return True
+
+
+@njit(cache=True)
 def relative_bounds(info, scale, group, noise_sd, norms, out) -> bool:
     """Cramér–Rao bounds of two parameter groups from unnormalized information J^T J.
 
@@ -387,20 +415,8 @@ def relative_bounds(info, scale, group, noise_sd, norms, out) -> bool:
     out[0], out[1] = np.inf, np.inf
     if not top > 0.0:
         return False
-    # Cholesky G = L L^T in place (lower triangle).
-    for j in range(p):
-        d = g[j, j]
-        for k in range(j):
-            d -= g[j, k] * g[j, k]
-        if not d > RANK_TOL * top:
-            return False
-        d = math.sqrt(d)
-        g[j, j] = d
-        for i in range(j + 1, p):
-            acc = g[i, j]
-            for k in range(j):
-                acc -= g[i, k] * g[j, k]
-            g[i, j] = acc / d
+    if not cholesky_in_place(g, RANK_TOL * top):
+        return False
     # diag(G^-1) = column sums of squares of L^-1 (lower triangular, by forward substitution).
     sums = np.zeros(2)
     column = np.empty(p)

@@ -36,10 +36,10 @@ from massprops_env.core.information import (
     GyroData,
     OutputErrorModel,
     bounds,
+    cholesky_in_place,
     output_error_pass,
     parameter_scale,
 )
-from massprops_env.core.safer import moment_about_com
 
 
 @dataclass(frozen=True)
@@ -87,19 +87,8 @@ def _solve_damped(jtj, jtr, free, damping, step) -> bool:
         for j in range(p):
             a[i, j] = jtj[free[i], free[j]]
         a[i, i] += damping * jtj[free[i], free[i]]
-    for j in range(p):
-        d = a[j, j]
-        for k in range(j):
-            d -= a[j, k] * a[j, k]
-        if not d > 0.0:
-            return False
-        d = math.sqrt(d)
-        a[j, j] = d
-        for i in range(j + 1, p):
-            acc = a[i, j]
-            for k in range(j):
-                acc -= a[i, k] * a[j, k]
-            a[i, j] = acc / d
+    if not cholesky_in_place(a, 0.0):
+        return False
     x = np.empty(p)
     for i in range(p):
         acc = jtr[free[i]]
@@ -319,6 +308,30 @@ def fit(
     )
 
 
+def _lse(model: OutputErrorModel, data: GyroData, known_values, in_window, compensate: bool):
+    """The paper's LSE (or the bias-compensated LSE) of the model's inertia (and c.m.)."""
+    spec = EstimatorSpec(
+        estimate_com=model.estimate_com,
+        known=model.known,
+        compensate_bias=compensate,
+        noise_sd=data.noise_sd if compensate else 0.0,
+    )
+    return estimate_batch(
+        spec, data.dt, data.measured, data.estimator_moment(model.estimate_com), data.force,
+        in_window, known_values,
+    )  # fmt: skip
+
+
+def _start_from(model: OutputErrorModel, data: GyroData, lse_theta: np.ndarray) -> np.ndarray:
+    """A start for `fit`: the LSE's inertia (and c.m.), zero torque, the first fitted sample
+    as the initial rates and a zero bias (B, n_params)."""
+    start = np.zeros((data.batch, model.n_params))
+    start[:, : lse_theta.shape[1]] = lse_theta
+    if model.estimate_initial_rate:
+        start[:, model.index("initial_rate")] = data.measured[:, model.first_sample]
+    return start
+
+
 def least_squares_start(
     model: OutputErrorModel,
     data: GyroData,
@@ -326,34 +339,15 @@ def least_squares_start(
     in_window=None,
     compensate: bool = False,
 ) -> np.ndarray:
-    """A start for `fit` from the paper's LSE (or the bias-compensated LSE) of the same data:
-    its inertia (and c.m.), zero torque, the first fitted sample as the initial rates and a
-    zero bias (B, n_params).
+    """A start for `fit` from the paper's LSE (or the bias-compensated LSE) of the same data
+    (see `_start_from`).
 
     Args:
         known_values: values of ``model.known`` per body (B, len(known)).
         in_window: which samples' rows enter the LSE's regressor (B, K) (all by default).
         compensate: use the bias-compensated LSE (with the data's noise SD).
     """
-    spec = EstimatorSpec(
-        estimate_com=model.estimate_com,
-        known=model.known,
-        compensate_bias=compensate,
-        noise_sd=data.noise_sd if compensate else 0.0,
-    )
-    moment = (
-        data.moment_origin
-        if model.estimate_com
-        else moment_about_com(data.moment_origin, data.force, data.com[:, None, :])
-    )
-    estimate = estimate_batch(
-        spec, data.dt, data.measured, moment, data.force, in_window, known_values
-    )
-    start = np.zeros((data.batch, model.n_params))
-    start[:, : estimate.theta.shape[1]] = estimate.theta
-    if model.estimate_initial_rate:
-        start[:, model.index("initial_rate")] = data.measured[:, model.first_sample]
-    return start
+    return _start_from(model, data, _lse(model, data, known_values, in_window, compensate).theta)
 
 
 RETRY_WINDOWS = (0.1, 0.25, 0.5, 1.0)
@@ -381,13 +375,10 @@ def estimate(
             its coast).
     """
     settings = settings or MLSettings()
-    spec = EstimatorSpec(
-        estimate_com=model.estimate_com, known=model.known, compensate_bias=True,
-        noise_sd=data.noise_sd,
-    )  # fmt: skip
-    plain = least_squares_start(model, data, known_values, in_window)
-    compensated = least_squares_start(model, data, known_values, in_window, compensate=True)
-    trusted = _compensation_trusted(spec, data, in_window, known_values, model)
+    plain = _start_from(model, data, _lse(model, data, known_values, in_window, False).theta)
+    compensated_lse = _lse(model, data, known_values, in_window, True)
+    compensated = _start_from(model, data, compensated_lse.theta)
+    trusted = compensated_lse.compensated
     first = np.where(trusted[:, None], compensated, plain)
     second = np.where(trusted[:, None], plain, compensated)
     result = fit(model, data, first, settings)
@@ -400,18 +391,6 @@ def estimate(
         )  # fmt: skip
         result = _merge(result, retry, failed)
     return result
-
-
-def _compensation_trusted(spec, data, in_window, known_values, model) -> np.ndarray:
-    moment = (
-        data.moment_origin
-        if model.estimate_com
-        else moment_about_com(data.moment_origin, data.force, data.com[:, None, :])
-    )
-    estimate_ = estimate_batch(
-        spec, data.dt, data.measured, moment, data.force, in_window, known_values
-    )
-    return estimate_.compensated
 
 
 def _subset(data: GyroData, index: np.ndarray) -> GyroData:
