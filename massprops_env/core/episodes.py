@@ -16,6 +16,10 @@ e = log10 eps clipped to [floor, cap] (both at their caps while Phi is rank-defi
           - propellant_cost * jet-seconds_t - rate_limit_penalty * [rate limit exceeded],
 
 so an episode's return is cond_weight (c_0 - c_T) + error_weight (e_0 - e_T) minus the costs.
+With the "information" reward, e is log10 of the Cramér–Rao bound of the data so far
+(`information.relative_bounds` of the Fisher information, which the step accumulates sample by
+sample from the sensitivities of `dynamics.rk4_sensitivity_sample`) and the cond term is left
+out: the return is error_weight (e_0 - e_T) minus the costs.
 """
 
 from __future__ import annotations
