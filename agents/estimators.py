@@ -107,8 +107,17 @@ def _estimate(name: str, data, estimate_com: bool) -> tuple[np.ndarray, np.ndarr
         ok = result.compensated if compensate else ~result.rank_deficient
         return result.theta, ok
     model = OutputErrorModel(estimate_com=estimate_com)
-    result = ml_estimate(model, data)
-    return result.theta, result.converged
+    moved = np.any(data.force != 0.0, axis=(1, 2))  # the c.m. needs a net jet force
+    theta = np.zeros((data.batch, model.n_params))
+    converged = np.zeros(data.batch, dtype=bool)
+    fit = moved if estimate_com else np.ones(data.batch, dtype=bool)
+    if fit.any():
+        result = ml_estimate(model, data.subset(np.flatnonzero(fit)))
+        theta[fit], converged[fit] = result.theta, result.converged
+    if not fit.all():  # no information on the c.m.: the LSE's answer, not converged
+        rest = np.flatnonzero(~fit)
+        theta[rest] = _estimate("lse", data.subset(rest), estimate_com)[0]
+    return theta, converged
 
 
 def _rms(values: np.ndarray) -> float | None:

@@ -207,6 +207,13 @@ class GyroData:
             n_substeps=n_substeps,
         )
 
+    def subset(self, index) -> GyroData:
+        """The data of the bodies ``index`` only."""
+        return GyroData(
+            self.measured[index], self.moment_origin[index], self.force[index], self.com[index],
+            self.dt, self.noise_sd, self.n_substeps,
+        )  # fmt: skip
+
     def estimator_moment(self, estimate_com: bool) -> np.ndarray:
         """The moment the paper's LSE takes (B, K, 3), N m: about the body origin when it
         estimates the c.m., else about the known c.m."""
@@ -227,8 +234,11 @@ class GyroData:
                 f"{fitted} gyro samples ({3 * fitted} rates) cannot determine "
                 f"{len(model.free)} parameters"
             )
-        if model.first_sample > 0 and not model.estimate_initial_rate and self.n_samples < 2:
-            raise ValueError("a fit that starts after t_0 needs the samples before it")
+        if model.estimate_com and not np.any(self.force):
+            raise ValueError(
+                "the c.m. cannot be estimated from these data: no jet force acts in them (only "
+                "couples fired), so the c.m. does not enter the motion; fit a model without it"
+            )
 
 
 def _finite(value, name: str) -> np.ndarray:

@@ -385,19 +385,12 @@ def estimate(
     failed = np.flatnonzero(~result.converged)
     if failed.size:
         retry = fit(
-            model, _subset(data, failed), second[failed],
+            model, data.subset(failed), second[failed],
             MLSettings(RETRY_WINDOWS, settings.max_iterations, settings.tolerance,
                        settings.initial_damping),
         )  # fmt: skip
         result = _merge(result, retry, failed)
     return result
-
-
-def _subset(data: GyroData, index: np.ndarray) -> GyroData:
-    return GyroData(
-        data.measured[index], data.moment_origin[index], data.force[index], data.com[index],
-        data.dt, data.noise_sd, data.n_substeps,
-    )  # fmt: skip
 
 
 def _merge(result: MLResult, retry: MLResult, index: np.ndarray) -> MLResult:

@@ -135,3 +135,5 @@ def test_model_layout_and_bad_input():
         information(OutputErrorModel(estimate_com=True), short, np.zeros((1, 9)))
     with pytest.raises(ValueError, match="theta must have shape"):
         information(OutputErrorModel(), data, np.zeros((1, 9)))
+    with pytest.raises(ValueError, match="no jet force acts in them"):  # couples only
+        information(OutputErrorModel(estimate_com=True), data, np.zeros((1, 9)))
