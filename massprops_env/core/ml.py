@@ -15,8 +15,9 @@ step is below `MLSettings.tolerance` in every parameter relative to its scale
 from the cost: converged, at a stationary point of J.
 
 The cost is not convex over a whole maneuver (a wrong inertia puts the simulated tumble out of
-phase), so the fit runs on growing windows of the data (`MLSettings.windows`), each started
+phase), so a fit can run on growing windows of the data (`MLSettings.windows`), each started
 from the last: a short window is nearly linear in theta, and each longer one starts close.
+`estimate` tries starts and windows in turn (`SCHEDULES`) until the residuals are the noise's.
 A fit that fails (no stationary point within the iterations, or an inertia that is not
 positive definite) says so and returns its start, never NaN. The SDs are the Cramér–Rao
 bounds at the estimate, sqrt(diag (J^T J)^-1) x the gyro noise SD.
@@ -350,8 +351,34 @@ def least_squares_start(
     return _start_from(model, data, _lse(model, data, known_values, in_window, compensate).theta)
 
 
-RETRY_WINDOWS = (0.1, 0.25, 0.5, 1.0)
-"""Finer growing windows for a second attempt."""
+SCHEDULES = (
+    ("best", (1.0,)),
+    ("plain", (0.25, 0.5, 1.0)),
+    ("other", (0.5, 1.0)),
+    ("plain", (0.05, 0.1, 0.2, 0.4, 0.7, 1.0)),
+)
+"""The attempts of `estimate`, in order: (which LSE start, growing windows). "best" is the
+bias-compensated LSE where it is trusted, else the plain one; "other" the remaining one.
+
+Measured on 200 randomized plants per maneuver (seeds 100000+): the whole record from a good
+start converges in 4-6 iterations on the triple spin-up, the thrusting maneuver and the
+learned maneuvers, where a short first window (the triple spin-up's first 15 s: the roll
+alone) is ill-conditioned and can lead the fit astray; the single spin-up's LSE is 35 % off,
+and there growing windows bring the start close first."""
+
+CONSISTENCY_SDS = 10.0
+"""A fit explains the data if its normalized cost is within this many SDs of 1: the cost of
+n independent rates at the noise SD is a chi-square with n degrees of freedom, SD sqrt(2/n)
+relative (about 0.015 for a 60 s episode)."""
+
+
+def consistent(result: MLResult, n_rates: int) -> np.ndarray:
+    """The fit's residuals are the noise's (normalized cost within `CONSISTENCY_SDS` of 1),
+    or the data carry no noise to compare with (B,)."""
+    if not np.any(result.normalized_cost):
+        return result.converged.copy()
+    band = CONSISTENCY_SDS * np.sqrt(2.0 / n_rates)
+    return result.converged & (result.normalized_cost <= 1.0 + band)
 
 
 def estimate(
@@ -361,50 +388,68 @@ def estimate(
     in_window=None,
     settings: MLSettings | None = None,
 ) -> MLResult:
-    """The maximum-likelihood estimate with this project's start (measured on every maneuver
-    it flies; see the README's information-limit section):
+    """The maximum-likelihood estimate with this project's starts and windows (`SCHEDULES`).
 
-    1. from the bias-compensated LSE of the same data where that is trusted, else from the
-       plain LSE, on growing windows (``settings.windows``);
-    2. where that fails to converge, again from the other LSE, on finer windows
-       (`RETRY_WINDOWS`).
+    Each attempt fits the bodies that no earlier attempt fitted; a fit counts when it
+    converged and its residuals are the noise's (`consistent`: a stationary point with
+    residuals far above the noise is a wrong local minimum). Where no attempt gives such a
+    fit (a model that cannot explain the data, say an unmodelled gyro bias), the converged
+    fit with the lowest cost is returned, and where none converged the first attempt's
+    result (its start).
 
     Args:
         known_values: values of ``model.known`` per body (B, len(known)).
         in_window: the LSE's regressor rows (B, K) (all by default; a coast-only case uses
             its coast).
+        settings: iterations and tolerance (its windows are replaced by the schedules').
     """
     settings = settings or MLSettings()
     plain = _start_from(model, data, _lse(model, data, known_values, in_window, False).theta)
     compensated_lse = _lse(model, data, known_values, in_window, True)
     compensated = _start_from(model, data, compensated_lse.theta)
-    trusted = compensated_lse.compensated
-    first = np.where(trusted[:, None], compensated, plain)
-    second = np.where(trusted[:, None], plain, compensated)
-    result = fit(model, data, first, settings)
-    failed = np.flatnonzero(~result.converged)
-    if failed.size:
-        retry = fit(
-            model, data.subset(failed), second[failed],
-            MLSettings(RETRY_WINDOWS, settings.max_iterations, settings.tolerance,
+    trusted = compensated_lse.compensated[:, None]
+    starts = {
+        "best": np.where(trusted, compensated, plain),
+        "other": np.where(trusted, plain, compensated),
+        "plain": plain,
+    }
+    n_rates = 3 * (data.n_samples - model.first_sample)
+    result = None
+    done = np.zeros(data.batch, dtype=bool)
+    for start_name, windows in SCHEDULES:
+        todo = np.flatnonzero(~done)
+        if todo.size == 0:
+            break
+        attempt = fit(
+            model, data.subset(todo), starts[start_name][todo],
+            MLSettings(windows, settings.max_iterations, settings.tolerance,
                        settings.initial_damping),
         )  # fmt: skip
-        result = _merge(result, retry, failed)
+        good = consistent(attempt, n_rates)
+        if result is None:
+            result = attempt
+        else:
+            better = (
+                good
+                | (attempt.converged & ~result.converged[todo])
+                | (attempt.converged & (attempt.cost < result.cost[todo]))
+            )
+            result = _merge(result, attempt, todo, better)
+        done[todo[good]] = True
     return result
 
 
-def _merge(result: MLResult, retry: MLResult, index: np.ndarray) -> MLResult:
-    """``result`` with the bodies ``index`` replaced by ``retry``'s where the retry converged
-    (the first attempt's start is kept as the start of a body that fails both times)."""
+def _merge(result: MLResult, attempt: MLResult, index: np.ndarray, take: np.ndarray) -> MLResult:
+    """``result`` with the bodies ``index[take]`` replaced by ``attempt``'s (iterations add
+    up; the start stays the first attempt's)."""
     fields = {}
-    better = retry.converged
     for name in ("theta", "sd", "converged", "iterations", "cost", "normalized_cost", "start"):
         value = getattr(result, name).copy()
         if name == "iterations":
-            value[index] += retry.iterations
+            value[index] += attempt.iterations
         elif name != "start":
             replaced = value[index]
-            replaced[better] = getattr(retry, name)[better]
+            replaced[take] = getattr(attempt, name)[take]
             value[index] = replaced
         fields[name] = value
     return MLResult(**fields)
