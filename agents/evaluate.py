@@ -401,7 +401,25 @@ def write_outputs(
                     ]
                     writer.writerow([name, est, *("" if c is None else c for c in cells)])
         write_efficiency_plot(results, out_dir)
+        np.savez_compressed(out_dir / "episodes.npz", **_episode_arrays(results))
     write_plots(results, out_dir, config)
+
+
+def _episode_arrays(results: dict[str, PolicyResult]) -> dict[str, np.ndarray]:
+    """Per policy and episode: the bounds and every estimator's errors, as
+    "<policy>/crlb_I", "<policy>/<estimator>/eps_I", ... (episodes.npz)."""
+    arrays = {}
+    for name, r in results.items():
+        for key in ("crlb_I", "crlb_R", "eps_I", "eps_R"):
+            value = getattr(r.results, key)
+            if value is not None:
+                arrays[f"{name}/{key}"] = value
+        for est, e in (r.estimates or {}).items():
+            arrays[f"{name}/{est}/eps_I"] = e.eps_I
+            arrays[f"{name}/{est}/converged"] = e.converged
+            if e.eps_R is not None:
+                arrays[f"{name}/{est}/eps_R"] = e.eps_R
+    return arrays
 
 
 ESTIMATOR_KEYS = (
@@ -411,43 +429,49 @@ ESTIMATOR_KEYS = (
 
 
 def write_efficiency_plot(results: dict[str, PolicyResult], out_dir: Path) -> None:
-    """eps_vs_crlb.png: every episode's eps(I) against its own bound, one colour per policy
-    and one marker per estimator; on the diagonal an estimator is efficient."""
+    """eps_vs_crlb.png: one panel per estimator, every episode's eps(I) against its own
+    Cramér–Rao bound (dots, one colour per policy) and each policy's medians (a labelled
+    marker); on the diagonal an estimator is efficient."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    markers = {"lse": "x", "bias_compensated": "+", "ml": "o"}
-    fig, ax = plt.subplots(figsize=(7.0, 5.2), dpi=110)
-    lows, highs = [], []
-    for color, (name, r) in enumerate(results.items()):
-        bound = r.results.crlb_I
-        ok = np.isfinite(bound)
-        if not ok.any():
-            continue
-        for est, e in r.estimates.items():
-            eps = np.maximum(e.eps_I[ok], 1e-6)
+    shown = {n: r for n, r in results.items() if np.isfinite(r.results.crlb_I).any()}
+    estimators = list(next(iter(results.values())).estimates)
+    bounds = np.concatenate(
+        [r.results.crlb_I[np.isfinite(r.results.crlb_I)] for r in shown.values()]
+    )
+    errors = np.concatenate([e.eps_I for r in shown.values() for e in r.estimates.values()])
+    low = 0.5 * min(bounds.min(), max(errors.min(), 1e-6))
+    high = 2.0 * max(bounds.max(), errors.max())
+    fig, axes = plt.subplots(
+        1, len(estimators), figsize=(4.2 * len(estimators), 4.4), dpi=100, squeeze=False,
+        sharex=True, sharey=True,
+    )  # fmt: skip
+    for ax, est in zip(axes[0], estimators, strict=True):
+        for color, (name, r) in enumerate(shown.items()):
+            bound = r.results.crlb_I
+            ok = np.isfinite(bound)
+            eps = np.maximum(r.estimates[est].eps_I[ok], low)
+            ax.scatter(bound[ok], eps, s=5, color=f"C{color % 10}", alpha=0.35, linewidths=0)
             ax.scatter(
-                bound[ok], eps, s=9 if est == "ml" else 14, marker=markers[est],
-                color=f"C{color % 10}", alpha=0.6, linewidths=0.8,
-                facecolors="none" if est == "ml" else None,
-                label=f"{name}, {est}",
+                np.median(bound[ok]), np.median(eps), s=40, color=f"C{color % 10}",
+                edgecolors="black", linewidths=0.6, label=name, zorder=3,
             )  # fmt: skip
-            lows.append(min(bound[ok].min(), eps.min()))
-            highs.append(max(bound[ok].max(), eps.max()))
-    if lows:
-        span = [min(lows) / 2, max(highs) * 2]
-        ax.plot(span, span, "k-", lw=0.8, label="ε = crlb (efficient)")
-        ax.set_xlim(span)
-        ax.set_ylim(span)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("episode's Cramér–Rao bound crlb_I, %")
-    ax.set_ylabel("ε(I), %")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=6, ncol=2, loc="upper left")
-    ax.set_title("Each episode's error against its own bound", fontsize=10)
+        ax.plot([low, high], [low, high], "k-", lw=0.8)
+        ax.plot([low, high], [0.73 * low, 0.73 * high], "k:", lw=0.8)
+        ax.set(xscale="log", yscale="log", xlim=(low, high), ylim=(low, high))
+        ax.set_title(f"{ESTIMATOR_LABELS[est]}", fontsize=10)
+        ax.set_xlabel("episode's Cramér–Rao bound crlb_I, %")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("ε(I), %")
+    axes[0][-1].legend(fontsize=6, loc="upper left", title="medians", title_fontsize=7)
+    fig.suptitle(
+        "Each episode's error against its own bound: on the line ε = crlb an estimator is "
+        "efficient (dotted: 0.73 crlb, an efficient estimator's median)",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(out_dir / "eps_vs_crlb.png")
     plt.close(fig)
@@ -542,7 +566,7 @@ def evaluate_and_report(
     print(format_table(summary))
     if out_dir is not None:
         write_outputs(summary, results, Path(out_dir), EnvConfig(**_tupled(env_kwargs)))
-        extra = ", estimators.csv, eps_vs_crlb.png" if estimators else ""
+        extra = ", estimators.csv, eps_vs_crlb.png, episodes.npz" if estimators else ""
         print(f"wrote {out_dir}/evaluation.json, .csv, .md, eps_box.png, episode.png{extra}")
     return summary
 

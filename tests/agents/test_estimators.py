@@ -81,7 +81,13 @@ def test_cli_writes_the_tables_and_the_plot(tmp_path, capsys):
     assert main(["single", "--seeds", "100000:3", "--estimators", "lse,ml", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "RMS ε(I)/crlb" in printed and "ML ε(I) / triple's" in printed
-    for name in ("evaluation.json", "estimators.csv", "eps_vs_crlb.png", "evaluation.md"):
+    for name in (
+        "evaluation.json",
+        "estimators.csv",
+        "eps_vs_crlb.png",
+        "evaluation.md",
+        "episodes.npz",
+    ):
         assert (out / name).exists(), name
     data = json.loads((out / "evaluation.json").read_text())
     assert set(data["policies"]["single"]["estimators"]) == {"lse", "ml"}
