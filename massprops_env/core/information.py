@@ -298,6 +298,22 @@ def accumulate_information(sens, n_dynamic, has_bias, info):
             info[n_dynamic + r, n_dynamic + r] += 1.0
 
 
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def add_gram(block, m, info):
+    """info += B B^T over the first ``m`` columns of ``block`` (p, M): the information of m
+    rows of sensitivities stored as columns (contiguous, so the dot products vectorize;
+    reassociating their sums is what lets them)."""
+    p = block.shape[0]
+    for i in range(p):
+        for j in range(i, p):
+            acc = 0.0
+            for k in range(m):
+                acc += block[i, k] * block[j, k]
+            info[i, j] += acc
+            if j != i:
+                info[j, i] += acc
+
+
 @njit(cache=True)
 def output_error_pass(
     theta, measured, moment_origin, force, com, dt, n_substeps, n_com, n_torque, has_w0,
