@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit, prange
 
-from massprops_env.core.dynamics import rk4_sample, rk4_sensitivity_sample
+from massprops_env.core.dynamics import rk4_sample
 from massprops_env.core.estimator import (
     _CHI_COEFFS,
     _CHI_EXPONENTS,
@@ -44,7 +44,12 @@ from massprops_env.core.estimator import (
     solve_body,
 )
 from massprops_env.core.gyro import gyro_noise
-from massprops_env.core.information import GyroData, add_gram, relative_bounds
+from massprops_env.core.information import (
+    GyroData,
+    add_gram,
+    integrate_with_sensitivities,
+    relative_bounds,
+)
 from massprops_env.core.jet_select import ACTION_MODES, AXES, build_action_table
 from massprops_env.core.params import MassProperties, inertia_to_theta
 from massprops_env.core.plants import PLANT_CHOICES, PlantDistribution
@@ -235,19 +240,17 @@ def _step_body(
     dt, n_substeps, noise_var = consts[K_DT], int(consts[K_SUBSTEPS]), consts[K_NOISE_VAR]
     peak = 0.0
     information = consts[K_INFORMATION] > 0
-    n_com = 3 if estimate_com else 0
-    work = np.empty((4, 3, sens.shape[1] + 3)) if information else np.empty((4, 3, 0))
-    # The interval's sensitivity rows as columns, for one Gram update at its end.
-    rows_block = np.empty((sens.shape[1], 3 * samples)) if information else np.empty((0, 0))
+    if information:  # the interval's rates with their sensitivities, in one call
+        rates = np.empty((samples, 3))
+        rows_block = np.empty((sens.shape[1], 3 * samples))
+        integrate_with_sensitivities(
+            w_true, sens_momentum, inertia, inertia_inv, moment_cm, force, dt, n_substeps,
+            3 if estimate_com else 0, rates, rows_block,
+        )  # fmt: skip
+        add_gram(rows_block, 3 * samples, fisher)
     for k in range(samples):
         if information:
-            rk4_sensitivity_sample(
-                w_true, sens_momentum, inertia, inertia_inv, moment_cm, force, dt, n_substeps,
-                n_com, 0, w_next, sens, work,
-            )  # fmt: skip
-            for r in range(3):
-                for c in range(sens.shape[1]):
-                    rows_block[c, 3 * k + r] = sens[r, c]
+            w_next[0], w_next[1], w_next[2] = rates[k, 0], rates[k, 1], rates[k, 2]
         else:
             rk4_sample(w_true, inertia, inertia_inv, moment_cm, dt, n_substeps, w_next)
             w_true[0], w_true[1], w_true[2] = w_next[0], w_next[1], w_next[2]
@@ -261,8 +264,6 @@ def _step_body(
             noise_var, compensate, chi_exp, chi_coef, w_prev, lin, g_prev, q, corr, z, zr, g,
         )  # fmt: skip
         block[:, k] = zr
-    if information:
-        add_gram(rows_block, 3 * samples, fisher)
     if record_samples.shape[0] > 0:
         record_samples[steps[0]] = samples_out
         for c in range(3):

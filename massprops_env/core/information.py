@@ -298,6 +298,30 @@ def accumulate_information(sens, n_dynamic, has_bias, info):
             info[n_dynamic + r, n_dynamic + r] += 1.0
 
 
+@njit(cache=True, fastmath={"contract"})
+def integrate_with_sensitivities(
+    w, momentum, inertia, inertia_inv, moment, force, dt, n_substeps, n_com, rates, rows
+):  # fmt: skip
+    """One interval of K samples under a held ``moment`` (about the c.m.) and ``force``:
+    ``w`` (3,) and ``momentum`` = I S (3, p) advanced in place, every sample's rates into
+    ``rates`` (K, 3) and its sensitivity rows S (3, p) into the columns 3k..3k+2 of ``rows``
+    (p, 3K), for `add_gram`. One call per interval (not per sample) keeps the loop in one
+    compiled body."""
+    p = momentum.shape[1]
+    sens = np.empty((3, p))
+    work = np.empty((4, 3, p + 3))
+    out = np.empty(3)
+    for k in range(rates.shape[0]):
+        rk4_sensitivity_sample(
+            w, momentum, inertia, inertia_inv, moment, force, dt, n_substeps, n_com, 0, out,
+            sens, work,
+        )  # fmt: skip
+        rates[k, 0], rates[k, 1], rates[k, 2] = out[0], out[1], out[2]
+        for r in range(3):
+            for c in range(p):
+                rows[c, 3 * k + r] = sens[r, c]
+
+
 @njit(cache=True, fastmath={"reassoc", "contract"})
 def add_gram(block, m, info):
     """info += B B^T over the first ``m`` columns of ``block`` (p, M): the information of m
