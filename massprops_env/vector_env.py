@@ -23,12 +23,16 @@ class SaferVectorEnv(VectorEnv):
     same seeds it gives the same observations, rewards, terminations, truncations and infos
     as N single envs in a ``SyncVectorEnv`` with SAME_STEP autoreset.
 
-    Autoreset: SAME_STEP. When an env terminates or truncates it is reset inside the same
-    ``step``: the returned observation and info are the new episode's, and the last step's
-    are in ``info["final_obs"]`` (an object array, None for envs that did not end) and
-    ``info["final_info"]`` (a dict of arrays), each with its ``_final_obs``/``_final_info``
-    mask, as Gymnasium's vector envs do. (This is also stable-baselines3's convention; see
-    `massprops_env.sb3.SaferSB3VecEnv`.)
+    Autoreset (``autoreset_mode``): SAME_STEP by default. When an env terminates or truncates
+    it is reset inside the same ``step``: the returned observation and info are the new
+    episode's, and the last step's are in ``info["final_obs"]`` (an object array, None for
+    envs that did not end) and ``info["final_info"]`` (a dict of arrays), each with its
+    ``_final_obs``/``_final_info`` mask, as Gymnasium's vector envs do. (This is also
+    stable-baselines3's convention; see `massprops_env.sb3.SaferSB3VecEnv`.) NEXT_STEP (what
+    RLlib's env runner expects): the ending step returns the episode's last observation and
+    info (and ``info["recording"]`` if recorded); the next ``step`` ignores that env's action,
+    resets it and returns the new episode's observation and info with reward 0, not
+    terminated, not truncated. Either way every env draws the same episodes from its seed.
 
     Seeding: ``reset(seed=s)`` seeds env i with s + i (a list seeds each env); every env draws
     its plant and gyro noise from its own generator, also on autoreset.
@@ -38,6 +42,8 @@ class SaferVectorEnv(VectorEnv):
         max_episode_steps: truncate after this many steps (as Gymnasium's TimeLimit would);
             the env's own ``episode_duration`` still applies.
         render_mode: not supported (None).
+        autoreset_mode: ``AutoresetMode.SAME_STEP`` (default) or ``NEXT_STEP``, or their
+            values "SameStep" / "NextStep"; ``metadata["autoreset_mode"]`` says which.
         **kwargs: `EnvConfig` fields, as for the single env.
     """
 
@@ -48,12 +54,21 @@ class SaferVectorEnv(VectorEnv):
         num_envs: int = 1,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
         **kwargs: Any,
     ):
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}: must be a positive integer")
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: the vector env does not render")
+        modes = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
+        if autoreset_mode not in modes and autoreset_mode not in [m.value for m in modes]:
+            raise ValueError(
+                f"autoreset_mode={autoreset_mode!r}: must be one of "
+                f"{', '.join(repr(m.value) for m in modes)}"
+            )
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.config = EnvConfig.from_kwargs(**kwargs)
         if max_episode_steps is not None and (
             not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1
@@ -70,6 +85,7 @@ class SaferVectorEnv(VectorEnv):
         self._rngs = [None] * self.num_envs
         self._started = False
         self._everyone = np.arange(self.num_envs)
+        self._ended = np.zeros(self.num_envs, dtype=bool)  # NEXT_STEP: reset on the next step
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         if isinstance(seed, (int, np.integer)):
@@ -88,18 +104,16 @@ class SaferVectorEnv(VectorEnv):
         plants = [options.get("plant")] * self.num_envs
         out = self.engine.reset(self._everyone, self._rngs, plants)
         self._started = True
+        self._ended[:] = False
         return out.obs, self._vector_info(self.engine.info(self._everyone))
 
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         actions = self._checked_actions(actions)
-        out = self.engine.step(actions)
-        obs, info = out.obs, self._vector_info(self.engine.info(self._everyone))
-        terminated, truncated = out.terminated, out.truncated
-        if self.max_episode_steps is not None:
-            truncated = truncated | ((self.engine.steps >= self.max_episode_steps) & ~terminated)
-        done = np.flatnonzero(terminated | truncated)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            return self._step_next(actions)
+        obs, reward, terminated, truncated, info, done = self._advance(actions)
         if done.size:
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in done:
@@ -125,7 +139,40 @@ class SaferVectorEnv(VectorEnv):
             info.update(
                 final_obs=final_obs, _final_obs=mask, final_info=final_info, _final_info=mask.copy()
             )
-        return obs, out.reward, terminated, truncated, info
+        return obs, reward, terminated, truncated, info
+
+    def _advance(self, actions, hold: np.ndarray | None = None):
+        out = self.engine.step(actions, hold)
+        obs, info = out.obs, self._vector_info(self.engine.info(self._everyone))
+        terminated, truncated = out.terminated, out.truncated
+        if self.max_episode_steps is not None:
+            truncated = truncated | ((self.engine.steps >= self.max_episode_steps) & ~terminated)
+        return obs, out.reward, terminated, truncated, info, np.flatnonzero(terminated | truncated)
+
+    def _step_next(self, actions):
+        """NEXT_STEP autoreset: envs that ended on the last step are reset instead of stepped
+        (their plant and noise drawn from their generators exactly as SAME_STEP would)."""
+        ended = np.flatnonzero(self._ended)
+        if ended.size:
+            fresh = self.engine.reset(ended, [self._rngs[i] for i in ended])
+        obs, reward, terminated, truncated, info, done = self._advance(actions, hold=ended)
+        if ended.size:
+            obs[ended] = fresh.obs
+            reward[ended] = 0.0
+            terminated[ended] = truncated[ended] = False
+            for key, value in self.engine.info(ended).items():
+                info[key][ended] = value
+            done = np.setdiff1d(done, ended)
+        self._ended[:] = False
+        self._ended[done] = True
+        if done.size and self.config.record_episode:
+            recordings = np.full(self.num_envs, None, dtype=object)
+            for i in done:
+                recordings[i] = self.engine.recording(i)
+            mask = np.zeros(self.num_envs, dtype=bool)
+            mask[done] = True
+            info.update(recording=recordings, _recording=mask)
+        return obs, reward, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:
         """Valid actions of every env now (N, 13) or (N, 18)."""

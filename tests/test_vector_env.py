@@ -49,6 +49,57 @@ def test_native_vector_env_equals_n_single_envs_through_autoresets(env_id, kwarg
     assert resets >= 2 * n
 
 
+@pytest.mark.parametrize("env_id", IDS)
+def test_next_step_autoreset_equals_gymnasiums_sync_vector_env(env_id):
+    """RLlib's convention: the ending step shows the last observation, the next step the
+    reset one (reward 0, action ignored); the episodes are those of N single envs."""
+    n = 20
+    native = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode="NextStep"
+    )
+    reference = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="sync",
+        vector_kwargs={"autoreset_mode": AutoresetMode.NEXT_STEP},
+    )  # fmt: skip
+    assert native.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert data_equivalence(native.reset(seed=7), reference.reset(seed=7))
+    native.action_space.seed(2)
+    resets = 0
+    for _ in range(150):  # two autoresets of every env
+        actions = native.action_space.sample()
+        a, b = native.step(actions), reference.step(actions)
+        assert data_equivalence(a, b, exact=True)
+        resets += int(np.sum(a[2] | a[3]))
+    assert resets >= 2 * n
+
+
+def test_next_step_autoreset_draws_the_same_episodes_as_same_step():
+    n = 3
+    same = SaferVectorEnv(num_envs=n, episode_duration=4.0, record_episode=True)
+    following = SaferVectorEnv(
+        num_envs=n, episode_duration=4.0, record_episode=True, autoreset_mode="NextStep"
+    )
+    same.reset(seed=5)
+    following.reset(seed=5)
+    actions = np.array([1, 5, 9])
+    for _ in range(4):
+        ended_same = same.step(actions)
+        ended_following = following.step(actions)
+    assert ended_same[3].all() and ended_following[3].all()
+    np.testing.assert_array_equal(ended_following[0], ended_same[4]["final_obs"].tolist())
+    for i in range(n):
+        np.testing.assert_array_equal(
+            ended_following[4]["recording"][i].measured,
+            ended_same[4]["final_info"]["recording"][i].measured,
+        )
+    obs, reward, terminated, truncated, _ = following.step(np.array([12, 12, 12]))
+    np.testing.assert_array_equal(obs, ended_same[0])  # the new episodes' first observation
+    assert not reward.any() and not terminated.any() and not truncated.any()
+    np.testing.assert_array_equal(following.step(actions)[0], same.step(actions)[0])
+    with pytest.raises(ValueError, match="autoreset_mode='Partial'.*'SameStep', 'NextStep'"):
+        SaferVectorEnv(num_envs=2, autoreset_mode="Partial")
+
+
 def test_rate_limit_terminations_autoreset_like_single_envs():
     n = 4
     native, reference = _pair(INERTIA_ENV_ID, n, jet_budget=200.0, rate_limit_deg_s=15.0)

@@ -463,6 +463,10 @@ def observation_bounds(params: EpisodeParams) -> tuple[np.ndarray, np.ndarray]:
     return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
 
 
+def _per_body(array, batch: int) -> bool:
+    return isinstance(array, np.ndarray) and array.ndim >= 1 and array.shape[0] == batch
+
+
 class EpisodeBatch:
     """The state of B episodes and the step that advances them.
 
@@ -610,17 +614,28 @@ class EpisodeBatch:
         return StepOutput(obs, zeros, zeros.astype(bool), zeros.astype(bool))
 
     # ------------------------------------------------------------------ step
-    def step(self, actions) -> StepOutput:
+    def step(self, actions, hold: np.ndarray | None = None) -> StepOutput:
         """Advance all B bodies by one decision interval under ``actions`` (B,) or (B, 6).
 
-        The step's info is then `info` (batched) or `info_one` (one body).
+        ``hold``: indices of bodies that keep their state (a NEXT_STEP autoreset's reset
+        step); their outputs are then meaningless. The step's info is then `info` (batched)
+        or `info_one` (one body).
         """
         rows = self.table.flat_index(actions)
         b = self.batch
         reward, obs = np.empty(b), np.empty((b, self.obs_size), dtype=np.float32)
         kernel = _step_parallel if b >= PARALLEL_MIN_BATCH else _step_serial
-        kernel(*self.kernel_args(rows, reward, obs))
+        args = self.kernel_args(rows, reward, obs)
+        held = None
+        if hold is not None and len(hold):
+            # Every per-body array the kernel may write, saved for the held rows (the kernel
+            # steps all B bodies; one that is held is simply put back afterwards).
+            held = [(a, a[hold].copy()) for a in args if _per_body(a, b) and a is not obs]
+        kernel(*args)
         self.flags[:, 3] = self.table.rule_dropped[rows]
+        if held is not None:
+            for array, saved in held:
+                array[hold] = saved
         return StepOutput(obs, reward, self.flags[:, 0].copy(), self.flags[:, 1].copy())
 
     def kernel_args(self, rows: np.ndarray, reward: np.ndarray, obs: np.ndarray) -> tuple:
