@@ -55,9 +55,16 @@ def set_threads(config: TrainConfig) -> None:
     numba.set_num_threads(min(config.env_threads, numba.config.NUMBA_NUM_THREADS))
 
 
-def make_validation_callback(config: TrainConfig, run_dir: Path, vecnormalize=None):
+def make_validation_callback(
+    config: TrainConfig, run_dir: Path, vecnormalize=None, on_evaluation=None
+):
     """Every ``eval.freq`` steps, run the deterministic policy on the same validation plants
     (seeds eval.seed ...) and keep the model with the lowest median error as best_model.zip.
+
+    ``on_evaluation``, if given, is called after every evaluation with a dict of its results
+    (timesteps, eps_I_median, eps_R_median, crlb medians, score, best_score, improved, the
+    mean return of the last training episodes and the best model's path): a sweep's trial
+    reports them to Ray Tune.
 
     The score is the median of log10 eps (eps_I; in the full env the mean of log10 eps_I and
     log10 eps_R), the quantity the evaluation reports, not the mean return; with the
@@ -119,11 +126,23 @@ def make_validation_callback(config: TrainConfig, run_dir: Path, vecnormalize=No
             if eps_r is not None:
                 self.logger.record("eval/eps_R_median", eps_r)
             self.logger.record("eval/rate_violations", int(results.rate_violation.sum()))
-            if score < self.best:
+            improved = score < self.best
+            if improved:
                 self.best = score
                 self.model.save(run_dir / "best_model.zip")
                 if vecnormalize is not None:
                     vecnormalize.save(str(run_dir / "best_vecnormalize.pkl"))
+            if on_evaluation is not None:
+                returns = [e["r"] for e in self.model.ep_info_buffer or []]
+                on_evaluation(
+                    {
+                        **{k: v[-1] for k, v in h.items()},
+                        "best_score": self.best,
+                        "improved": improved,
+                        "episode_return_mean": float(np.mean(returns)) if returns else 0.0,
+                        "best_model": str(run_dir / "best_model.zip"),
+                    }
+                )
             return score
 
     return _Validation()
@@ -174,8 +193,11 @@ def train(
     command: str | None = None,
     resume: Path | None = None,
     progress_bar: bool = True,
+    on_evaluation=None,
 ) -> Path:
-    """Train PPO as ``config`` says into ``run_dir``; returns the final model's path."""
+    """Train PPO as ``config`` says into ``run_dir``; returns the final model's path.
+
+    ``on_evaluation``: see `make_validation_callback`."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecNormalize
@@ -209,7 +231,7 @@ def train(
             tensorboard_log=str(run_dir / "tb"), **config.ppo.sb3_kwargs(),
         )  # fmt: skip
         done_before, remaining = 0, config.total_timesteps
-    callbacks = [make_validation_callback(config, run_dir, vecnormalize)]
+    callbacks = [make_validation_callback(config, run_dir, vecnormalize, on_evaluation)]
     if config.time_limit_minutes > 0:
         callbacks.append(make_time_limit_callback(60.0 * config.time_limit_minutes))
     if config.checkpoint_freq > 0:

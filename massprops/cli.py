@@ -19,6 +19,7 @@ SUBCOMMANDS = {
     "bench": ("massprops.bench", "measure env, vector-env and estimator speed"),
     "train": ("agents.train", "train a PPO excitation policy from a YAML config"),
     "evaluate": ("agents.evaluate", "compare policies on the same held-out plants and noise"),
+    "sweep": ("agents.sweep", "training points x seeds on Ray Tune, from a sweep YAML"),
 }
 
 

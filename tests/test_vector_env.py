@@ -96,7 +96,7 @@ def test_next_step_autoreset_draws_the_same_episodes_as_same_step():
     np.testing.assert_array_equal(obs, ended_same[0])  # the new episodes' first observation
     assert not reward.any() and not terminated.any() and not truncated.any()
     np.testing.assert_array_equal(following.step(actions)[0], same.step(actions)[0])
-    with pytest.raises(ValueError, match="autoreset_mode='Partial'.*'SameStep', 'NextStep'"):
+    with pytest.raises(ValueError, match=r"autoreset_mode='Partial'.*'SameStep', 'NextStep'"):
         SaferVectorEnv(num_envs=2, autoreset_mode="Partial")
 
 
