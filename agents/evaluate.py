@@ -212,11 +212,15 @@ def evaluate_policies(
     seeds: tuple[int, int],
     processes: int = 1,
     estimators: tuple[str, ...] = (),
+    ray_address: str | None = None,
 ) -> dict[str, PolicyResult]:
     """Evaluate every spec (plus the triple spin-up) on the same plants; by name, in order.
 
     With ``estimators`` (see `agents.estimators`), every policy's episodes are also estimated
-    by each of them from the same recorded gyro data."""
+    by each of them from the same recorded gyro data. ``processes`` > 1: one process per
+    policy at a time; ``ray_address`` ("local" or a cluster's address): one Ray task per
+    policy instead. Either way each policy runs with one thread, so the numbers are the
+    same digit for digit."""
     specs = list(dict.fromkeys([*specs, REFERENCE] if REFERENCE not in specs else specs))
     for spec in specs:
         check_policy_spec(spec)
@@ -228,7 +232,9 @@ def evaluate_policies(
                 f"{spec!r} was trained on {trained[0]} with other env kwargs than this "
                 "evaluation's; evaluate it on its own env (omit --env-id / --env-kwarg)"
             )
-    if processes > 1:
+    if ray_address is not None:
+        done = _evaluate_on_ray(specs, env_id, env_kwargs, seeds, estimators, ray_address)
+    elif processes > 1:
         # spawn, not fork: a forked child of a process that ran numba's OpenMP threads can hang.
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=processes, mp_context=context) as pool:
@@ -240,6 +246,18 @@ def evaluate_policies(
     else:
         done = [_evaluate_one(s, env_id, env_kwargs, seeds, None, estimators) for s in specs]
     return {result.name: result for result in done}
+
+
+def _evaluate_on_ray(specs, env_id, env_kwargs, seeds, estimators, address: str):
+    """One Ray task per policy (one CPU each); a cluster's nodes must see the same model
+    files and run the same code as this machine."""
+    import ray
+
+    from agents.ray_cluster import connect
+
+    connect(address)
+    task = ray.remote(num_cpus=1)(_evaluate_one)
+    return ray.get([task.remote(s, env_id, env_kwargs, seeds, 1, estimators) for s in specs])
 
 
 NEUTRAL_FIELDS = ("reward_mode", "track_information", "record_episode")
@@ -559,9 +577,12 @@ def write_plots(results: dict[str, PolicyResult], out_dir: Path, config: EnvConf
 def evaluate_and_report(
     specs: list[str], env_id: str, env_kwargs: dict[str, Any], seeds: tuple[int, int],
     out_dir: Path | None = None, processes: int = 1, estimators: tuple[str, ...] = (),
+    ray_address: str | None = None,
 ) -> dict[str, Any]:  # fmt: skip
     """Evaluate, print the table, write the outputs (if ``out_dir``); returns the summary."""
-    results = evaluate_policies(specs, env_id, env_kwargs, seeds, processes, estimators)
+    results = evaluate_policies(
+        specs, env_id, env_kwargs, seeds, processes, estimators, ray_address
+    )
     summary = summarize(results, env_id, seeds)
     print(format_table(summary))
     if out_dir is not None:
@@ -607,6 +628,15 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help="evaluate policies in this many processes (default 1)",
     )
     parser.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        metavar="ADDRESS",
+        help="evaluate every policy as a Ray task: on local Ray, or on the cluster at ADDRESS "
+        "(HOST:PORT, ray://HOST:PORT or auto; RAY_ADDRESS if set); same numbers as "
+        "--processes",
+    )
+    parser.add_argument(
         "--estimators",
         metavar="NAMES",
         help="also estimate every episode from its recorded gyro data with these estimators "
@@ -626,6 +656,8 @@ def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int
             check_policy_spec(spec)
         if args.processes < 1:
             raise ValueError(f"--processes {args.processes}: must be at least 1")
+        if args.ray is not None and args.processes > 1:
+            raise ValueError("--ray and --processes: choose one")
         estimators = () if args.estimators is None else parse_estimators(args.estimators)
         trained = next((c for c in map(run_env_config, args.policies) if c is not None), None)
         env_id = args.env_id or (trained[0] if trained else INERTIA_ENV_ID)
@@ -633,7 +665,14 @@ def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int
         overrides = dict(parse_env_kwarg(text) for text in args.env_kwarg)
         env_kwargs = EnvConfig.from_kwargs(base, **overrides).as_kwargs()
         summary = evaluate_and_report(
-            args.policies, env_id, env_kwargs, seeds, args.out, args.processes, estimators
+            args.policies,
+            env_id,
+            env_kwargs,
+            seeds,
+            args.out,
+            args.processes,
+            estimators,
+            args.ray,
         )
     except (ValueError, argparse.ArgumentTypeError) as error:
         parser.error(str(error))

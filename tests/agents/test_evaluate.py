@@ -61,6 +61,32 @@ def test_parallel_processes_give_the_serial_numbers():
         np.testing.assert_array_equal(serial[name].results.eps_I, parallel[name].results.eps_I)
 
 
+@pytest.mark.slow
+def test_ray_tasks_give_the_numbers_of_processes_digit_for_digit(tmp_path, monkeypatch):
+    import ray
+
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    common = ["results/inertia", "single", "greedy", "--seeds", "100000:6",
+              "--estimators", "lse,ml"]  # fmt: skip
+    assert main([*common, "--processes", "2", "--json", str(tmp_path / "processes.json")]) == 0
+    try:
+        assert main([*common, "--ray", "--json", str(tmp_path / "ray.json")]) == 0
+    finally:
+        ray.shutdown()
+    ours = (tmp_path / "ray.json").read_text()
+    assert json.loads(ours)["policies"].keys() == {"inertia", "single", "greedy", "triple"}
+    assert ours == (tmp_path / "processes.json").read_text()
+
+
+def test_ray_and_processes_together_or_a_dead_address_fail_cleanly(capsys):
+    with pytest.raises(SystemExit):
+        main(["single", "--ray", "--processes", "2"])
+    assert "--ray and --processes: choose one" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["single", "--seeds", "0:2", "--ray", "127.0.0.1:1"])
+    assert "Ray address '127.0.0.1:1': no Ray cluster answers there" in capsys.readouterr().err
+
+
 def test_cli_writes_json_csv_markdown_and_plots(tmp_path, capsys):
     out = tmp_path / "eval"
     code = main(
