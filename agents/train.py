@@ -58,39 +58,32 @@ def set_threads(config: TrainConfig) -> None:
 def make_validation_callback(
     config: TrainConfig, run_dir: Path, vecnormalize=None, on_evaluation=None
 ):
-    """Every ``eval.freq`` steps, run the deterministic policy on the same validation plants
-    (seeds eval.seed ...) and keep the model with the lowest median error as best_model.zip.
+    """Every ``eval.freq`` steps, score the deterministic policy on the validation plants
+    (`agents.validation.Validator`) and keep the best as best_model.zip.
 
     ``on_evaluation``, if given, is called after every evaluation with a dict of its results
     (timesteps, eps_I_median, eps_R_median, crlb medians, score, best_score, improved, the
     mean return of the last training episodes and the best model's path): a sweep's trial
     reports them to Ray Tune.
-
-    The score is the median of log10 eps (eps_I; in the full env the mean of log10 eps_I and
-    log10 eps_R), the quantity the evaluation reports, not the mean return; with the
-    "information" reward, of log10 of the Cramér–Rao bound (crlb_I, crlb_R) instead.
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from agents.rollout import SB3Policy, rollout
-    from massprops_env.vector_env import SaferVectorEnv
-
-    information = config.env_kwargs.get("reward_mode") == "information"
+    from agents.rollout import SB3Policy
+    from agents.validation import Validator
 
     class _Validation(BaseCallback):
         def __init__(self):
             super().__init__()
-            self.env = SaferVectorEnv(num_envs=config.eval.n_episodes, **config.env_kwargs)
+            self.validator = Validator(config, run_dir)
             self.every = max(config.eval.freq // config.n_envs, 1)
-            self.best = np.inf
-            self.history: dict[str, list] = {
-                "timesteps": [],
-                "eps_I_median": [],
-                "eps_R_median": [],
-                "crlb_I_median": [],
-                "crlb_R_median": [],
-                "score": [],
-            }
+
+        @property
+        def best(self) -> float:
+            return self.validator.best
+
+        @property
+        def history(self) -> dict[str, list]:
+            return self.validator.history
 
         def _on_step(self) -> bool:
             if self.n_calls % self.every == 0:
@@ -99,36 +92,14 @@ def make_validation_callback(
 
         def evaluate(self) -> float:
             obs_rms = vecnormalize.obs_rms if vecnormalize is not None else None
-            results = rollout(
-                SB3Policy(self.model, obs_rms=obs_rms), self.env, seed=config.eval.seed
+            record, improved = self.validator.evaluate(
+                SB3Policy(self.model, obs_rms=obs_rms), self.num_timesteps
             )
-            eps_r = None if results.eps_R is None else float(np.median(results.eps_R))
-            if information:  # what the run learns: the bound
-                scored = (results.crlb_I, results.crlb_R)
-            else:
-                scored = (results.eps_I, results.eps_R)
-            log_eps = _mean_log(*scored)
-            # A rate-limit violation counts as a 100 % error.
-            log_eps = np.where(results.rate_violation, 2.0, log_eps)
-            score = float(np.median(log_eps))
-            h = self.history
-            h["timesteps"].append(self.num_timesteps)
-            h["eps_I_median"].append(float(np.median(results.eps_I)))
-            h["eps_R_median"].append(np.nan if eps_r is None else eps_r)
-            for key, bound in (
-                ("crlb_I_median", results.crlb_I),
-                ("crlb_R_median", results.crlb_R),
-            ):
-                h[key].append(np.nan if bound is None else float(np.median(bound)))
-            h["score"].append(score)
-            np.savez(run_dir / "evaluations.npz", **{k: np.asarray(v) for k, v in h.items()})
-            self.logger.record("eval/eps_I_median", h["eps_I_median"][-1])
-            if eps_r is not None:
-                self.logger.record("eval/eps_R_median", eps_r)
-            self.logger.record("eval/rate_violations", int(results.rate_violation.sum()))
-            improved = score < self.best
+            self.logger.record("eval/eps_I_median", record["eps_I_median"])
+            if not np.isnan(record["eps_R_median"]):
+                self.logger.record("eval/eps_R_median", record["eps_R_median"])
+            self.logger.record("eval/rate_violations", self.validator.rate_violations)
             if improved:
-                self.best = score
                 self.model.save(run_dir / "best_model.zip")
                 if vecnormalize is not None:
                     vecnormalize.save(str(run_dir / "best_vecnormalize.pkl"))
@@ -136,24 +107,16 @@ def make_validation_callback(
                 returns = [e["r"] for e in self.model.ep_info_buffer or []]
                 on_evaluation(
                     {
-                        **{k: v[-1] for k, v in h.items()},
+                        **record,
                         "best_score": self.best,
                         "improved": improved,
                         "episode_return_mean": float(np.mean(returns)) if returns else 0.0,
                         "best_model": str(run_dir / "best_model.zip"),
                     }
                 )
-            return score
+            return record["score"]
 
     return _Validation()
-
-
-def _mean_log(first: np.ndarray, second: np.ndarray | None) -> np.ndarray:
-    """log10 of ``first``, or the mean of log10 of both (errors or bounds, percent)."""
-    log = np.log10(np.maximum(first, 1e-12))
-    if second is not None:
-        log = 0.5 * (log + np.log10(np.maximum(second, 1e-12)))
-    return log
 
 
 def write_training_curve(run_dir: Path, config: TrainConfig) -> Path | None:

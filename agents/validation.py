@@ -1,0 +1,75 @@
+"""Validation during training, whatever the trainer: the same plants every time, the score
+the evaluation reports, the history in evaluations.npz and the best model's bookkeeping."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from agents.config import TrainConfig
+
+HISTORY_KEYS = (
+    "timesteps", "eps_I_median", "eps_R_median", "crlb_I_median", "crlb_R_median", "score"
+)  # fmt: skip
+
+
+def mean_log(first: np.ndarray, second: np.ndarray | None) -> np.ndarray:
+    """log10 of ``first``, or the mean of log10 of both (errors or bounds, percent)."""
+    log = np.log10(np.maximum(first, 1e-12))
+    if second is not None:
+        log = 0.5 * (log + np.log10(np.maximum(second, 1e-12)))
+    return log
+
+
+class Validator:
+    """Runs a deterministic policy on the validation plants (seeds eval.seed ...) and
+    scores it: the median of log10 eps (eps_I; in the full env the mean of log10 eps_I and
+    log10 eps_R), the quantity the evaluation reports, not the mean return; with the
+    "information" reward, of log10 of the Cramér–Rao bound (crlb_I, crlb_R) instead. A
+    rate-limit violation counts as a 100 % error. Every evaluation is appended to
+    ``run_dir/evaluations.npz``."""
+
+    def __init__(self, config: TrainConfig, run_dir: Path):
+        from massprops_env.vector_env import SaferVectorEnv
+
+        self.config = config
+        self.run_dir = run_dir
+        self.env = SaferVectorEnv(num_envs=config.eval.n_episodes, **config.env_kwargs)
+        self.information = config.env_kwargs.get("reward_mode") == "information"
+        self.best = np.inf
+        self.history: dict[str, list] = {key: [] for key in HISTORY_KEYS}
+
+    def evaluate(self, policy, timesteps: int) -> tuple[dict[str, float], bool]:
+        """Evaluate ``policy`` (an `agents.rollout.Policy`) after ``timesteps`` steps; returns
+        this evaluation's record (the history's last entries) and whether it is the best."""
+        from agents.rollout import rollout
+
+        results = rollout(policy, self.env, seed=self.config.eval.seed)
+        if self.information:  # what the run learns: the bound
+            scored = (results.crlb_I, results.crlb_R)
+        else:
+            scored = (results.eps_I, results.eps_R)
+        log_eps = np.where(results.rate_violation, 2.0, mean_log(*scored))
+        record = {
+            "timesteps": int(timesteps),
+            "eps_I_median": float(np.median(results.eps_I)),
+            "eps_R_median": _median_or_nan(results.eps_R),
+            "crlb_I_median": _median_or_nan(results.crlb_I),
+            "crlb_R_median": _median_or_nan(results.crlb_R),
+            "score": float(np.median(log_eps)),
+        }
+        for key, value in record.items():
+            self.history[key].append(value)
+        np.savez(
+            self.run_dir / "evaluations.npz", **{k: np.asarray(v) for k, v in self.history.items()}
+        )
+        improved = record["score"] < self.best
+        if improved:
+            self.best = record["score"]
+        self.rate_violations = int(results.rate_violation.sum())
+        return record, improved
+
+
+def _median_or_nan(values: np.ndarray | None) -> float:
+    return np.nan if values is None else float(np.median(values))
