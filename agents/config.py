@@ -224,3 +224,13 @@ def load_train_config(
         else:
             data[key] = value
     return parse_train_config(data, str(path))
+
+
+def set_threads(config: TrainConfig) -> None:
+    """One torch and one numba thread by default: PPO's update and the env's step alternate,
+    and on two cores a second thread each only adds contention (spinning OpenMP workers)."""
+    import numba
+    import torch
+
+    torch.set_num_threads(config.torch_threads)
+    numba.set_num_threads(min(config.env_threads, numba.config.NUMBA_NUM_THREADS))

@@ -6,11 +6,12 @@ so every policy meets exactly the same plants and noise. The triple spin-up is a
 evaluated: every policy's median eps(I) is reported as a ratio to it.
 
 Policies: a trained model (a .zip, or a run folder: its best_model.zip, else final_model.zip;
-the run's env config is used), "single", "triple", "thrusting" (the paper's maneuvers),
-"random", "coast", "openloop" (a CEM-optimized jet timeline from training plants; or the path
-of a saved plan .json), "greedy" (a model-based information planner), and for the information
-limit "oed" (the timeline optimized for the Cramér–Rao bound) and "greedy_crlb" (the planner
-scoring the Fisher information of the rates).
+the run's env config is used; an RLlib run folder or checkpoint from ``massprops train
+--trainer rllib``, which needs the rllib extra), "single", "triple", "thrusting" (the
+paper's maneuvers), "random", "coast", "openloop" (a CEM-optimized jet timeline from
+training plants; or the path of a saved plan .json), "greedy" (a model-based information
+planner), and for the information limit "oed" (the timeline optimized for the Cramér–Rao
+bound) and "greedy_crlb" (the planner scoring the Fisher information of the rates).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy as np
 import yaml
 
 from agents.estimators import parse_estimators
+from agents.rllib_trainer import rllib_module_path
 from agents.rollout import (
     CoastPolicy,
     EpisodeResults,
@@ -85,8 +87,11 @@ def check_policy_spec(spec: str) -> None:
         )
     if not path.exists():
         raise ValueError(f"policy file {spec!r} does not exist")
-    if path.is_dir() and model_in_run(path) is None:
-        raise ValueError(f"run folder {spec!r} holds no best_model.zip or final_model.zip")
+    if path.is_dir() and model_in_run(path) is None and rllib_module_path(path) is None:
+        raise ValueError(
+            f"run folder {spec!r} holds no best_model.zip or final_model.zip (nor an RLlib "
+            "checkpoint)"
+        )
 
 
 def model_in_run(folder: Path) -> Path | None:
@@ -132,6 +137,10 @@ def make_policy(spec: str, env_id: str, env_kwargs: dict[str, Any]):
         if spec in PLANNERS:
             return make_baseline(spec, env_id, env_kwargs)
         return make_baseline("openloop", env_id, env_kwargs, plan_path=path)
+    if path.is_dir() and model_in_run(path) is None:
+        from agents.rllib_trainer import load_rllib_policy
+
+        return load_rllib_policy(path, policy_name(spec))
     from stable_baselines3 import PPO
 
     model_path = model_in_run(path) if path.is_dir() else path

@@ -1,5 +1,7 @@
 """``massprops train``: PPO (stable-baselines3) on the native vector env, from a YAML config.
 
+``--trainer rllib`` trains RLlib's PPO from the same YAML instead (`agents.rllib_trainer`).
+
 The whole wrapper stack, in one place (`build_training_env`):
 
     SaferVectorEnv(N)  ->  SaferSB3VecEnv  ->  VecMonitor  [->  VecNormalize(obs)]
@@ -23,7 +25,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.config import DEFAULT_TRAIN_CONFIG, TrainConfig, load_train_config
+from agents.config import DEFAULT_TRAIN_CONFIG, TrainConfig, load_train_config, set_threads
+from agents.validation import write_training_curve
 from massprops_env.arguments import non_negative_int, parse_env_kwarg, positive_int
 from massprops_env.config import ENV_DEFAULTS
 
@@ -43,16 +46,6 @@ def build_training_env(config: TrainConfig, n_envs: int | None = None, seed: int
     )
     venv.seed(config.seed if seed is None else seed)
     return VecMonitor(venv)
-
-
-def set_threads(config: TrainConfig) -> None:
-    """One torch and one numba thread by default: PPO's update and the env's step alternate,
-    and on two cores a second thread each only adds contention (spinning OpenMP workers)."""
-    import numba
-    import torch
-
-    torch.set_num_threads(config.torch_threads)
-    numba.set_num_threads(min(config.env_threads, numba.config.NUMBA_NUM_THREADS))
 
 
 def make_validation_callback(
@@ -117,37 +110,6 @@ def make_validation_callback(
             return record["score"]
 
     return _Validation()
-
-
-def write_training_curve(run_dir: Path, config: TrainConfig) -> Path | None:
-    """training_curve.png: the validation median errors (and bounds, where tracked) against
-    environment steps."""
-    path = run_dir / "evaluations.npz"
-    if not path.exists():
-        return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    data = np.load(path)
-    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=110)
-    ax.semilogy(data["timesteps"], data["eps_I_median"], "o-", label="validation median ε(I)")
-    if np.isfinite(data["eps_R_median"]).any():
-        ax.semilogy(data["timesteps"], data["eps_R_median"], "s-", label="validation median ε(R)")
-    for key, label in (("crlb_I_median", "crlb_I"), ("crlb_R_median", "crlb_R")):
-        if key in data and np.isfinite(data[key]).any():
-            ax.semilogy(data["timesteps"], data[key], "--", label=f"validation median {label}")
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("ε, %")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.set_title(f"PPO on {config.env_id}: {config.eval.n_episodes} validation plants")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    out = run_dir / "training_curve.png"
-    fig.savefig(out)
-    plt.close(fig)
-    return out
 
 
 def train(
@@ -285,6 +247,20 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument("--output", type=Path, help="run folder (default: runs/<config>-<time>)")
     parser.add_argument("--resume", type=Path, help="continue from a model zip or run folder")
+    parser.add_argument(
+        "--trainer", choices=("sb3", "rllib"), default="sb3",
+        help="stable-baselines3's PPO (default) or RLlib's (needs the rllib extra, in its own "
+        "virtual environment)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--env-runners", type=non_negative_int, default=0, metavar="N",
+        help="RLlib only: remote env runners sampling in parallel (default 0: sample in this "
+        "process)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--address", metavar="ADDRESS",
+        help="RLlib only: the Ray cluster to train on (default: RAY_ADDRESS, else local Ray)",
+    )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--evaluate", default="triple,single,thrusting,random,coast,openloop,greedy",
@@ -331,10 +307,20 @@ def main(argv: list[str] | None = None, prog: str = "massprops train") -> int:
     command = shlex.join(
         [prog.split()[0], *prog.split()[1:], *(argv if argv is not None else sys.argv[1:])]
     )
+    if args.trainer == "sb3" and (args.env_runners or args.address):
+        parser.error("--env-runners and --address are RLlib options: add --trainer rllib")
+    if args.trainer == "rllib" and args.resume is not None:
+        parser.error("--resume: not supported with --trainer rllib")
     try:
-        train(
-            config, run_dir, command=command, resume=args.resume, progress_bar=not args.no_progress
-        )
+        if args.trainer == "rllib":
+            from agents.rllib_trainer import train_rllib
+
+            train_rllib(config, run_dir, command, args.env_runners, args.address)
+        else:
+            train(
+                config, run_dir, command=command, resume=args.resume,
+                progress_bar=not args.no_progress,
+            )  # fmt: skip
     except ValueError as error:
         parser.error(str(error))
     summary = json.loads((run_dir / "summary.json").read_text())

@@ -1,5 +1,5 @@
-"""Validation during training, whatever the trainer: the same plants every time, the score
-the evaluation reports, the history in evaluations.npz and the best model's bookkeeping."""
+"""Validation during training, whatever the trainer (SB3 or RLlib): the same plants every
+time, the score the evaluation reports, the history in evaluations.npz and its plot."""
 
 from __future__ import annotations
 
@@ -73,3 +73,34 @@ class Validator:
 
 def _median_or_nan(values: np.ndarray | None) -> float:
     return np.nan if values is None else float(np.median(values))
+
+
+def write_training_curve(run_dir: Path, config: TrainConfig) -> Path | None:
+    """training_curve.png: the validation median errors (and bounds, where tracked) against
+    environment steps."""
+    path = run_dir / "evaluations.npz"
+    if not path.exists():
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = np.load(path)
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=110)
+    ax.semilogy(data["timesteps"], data["eps_I_median"], "o-", label="validation median ε(I)")
+    if np.isfinite(data["eps_R_median"]).any():
+        ax.semilogy(data["timesteps"], data["eps_R_median"], "s-", label="validation median ε(R)")
+    for key, label in (("crlb_I_median", "crlb_I"), ("crlb_R_median", "crlb_R")):
+        if key in data and np.isfinite(data[key]).any():
+            ax.semilogy(data["timesteps"], data[key], "--", label=f"validation median {label}")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("ε, %")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title(f"PPO on {config.env_id}: {config.eval.n_episodes} validation plants")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = run_dir / "training_curve.png"
+    fig.savefig(out)
+    plt.close(fig)
+    return out

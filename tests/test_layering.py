@@ -120,3 +120,27 @@ def test_importing_the_env_package_loads_no_torch_sb3_or_numerical_core():
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == ""
+
+
+def _loaded_after(code: str) -> set[str]:
+    done = subprocess.run(
+        [sys.executable, "-c", code + "; import sys; print(' '.join(sorted(sys.modules)))"],
+        capture_output=True, text=True, timeout=300, cwd=ROOT,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return set(done.stdout.split())
+
+
+def test_the_readme_commands_need_no_ray(tmp_path):
+    """Ray (sweeps, evaluate --ray, RLlib) loads only when asked for: not by the env
+    package, the evaluation or a whole ``massprops train`` with the SB3 trainer."""
+    assert not {m for m in _loaded_after("import massprops_env, agents.evaluate") if
+                m.split(".")[0] == "ray"}  # fmt: skip
+    run = tmp_path / "run"
+    code = (
+        "from agents.train import main; main(['--total-timesteps', '512', '--n-envs', '2', "
+        f"'--no-progress', '--evaluate', 'single', '--eval-seeds', '0:2', '--output', '{run}'])"
+    )
+    loaded = _loaded_after(code)
+    assert (run / "final_model.zip").exists() and "stable_baselines3" in loaded
+    assert not {m for m in loaded if m.split(".")[0] == "ray"}
