@@ -189,3 +189,11 @@ def test_an_interrupted_sweep_resumes(local_ray, tmp_path):
     assert [t["done"] for t in resumed["trials"]] == [True, True]
     assert resumed["points"][0]["seeds_done"] == 2
     assert len({t["run_dir"] for t in resumed["trials"]}) == 2
+
+
+@pytest.mark.parametrize(
+    "path", sorted((REPO / "configs" / "sweep").glob("*.yaml")), ids=lambda p: p.stem
+)
+def test_every_shipped_sweep_file_loads(path):
+    sweep = load_sweep(path)
+    assert sweep.seeds >= 1 and expand_points(sweep)

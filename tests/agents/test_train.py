@@ -8,7 +8,7 @@ import pytest
 import yaml
 from stable_baselines3 import PPO
 
-from agents.config import PPOParams, load_train_config
+from agents.config import CONFIG_DIR, PPOParams, load_train_config
 from agents.train import main, train
 
 TINY = {"total_timesteps": 2048, "n_envs": 4, "checkpoint_freq": 1024}
@@ -166,3 +166,11 @@ def test_a_time_limit_ends_training_early_and_finishes_the_run(tmp_path):
     assert (tmp_path / "run" / "final_model.zip").exists()
     with pytest.raises(ValueError, match="time_limit_minutes=-1"):
         load_train_config(None, {"time_limit_minutes": -1})
+
+
+@pytest.mark.parametrize(
+    "path", sorted((CONFIG_DIR / "train").glob("*.yaml")), ids=lambda p: p.stem
+)
+def test_every_shipped_training_config_loads(path):
+    config = load_train_config(path)
+    assert config.total_timesteps >= 1_000_000 and config.torch_threads == 1
