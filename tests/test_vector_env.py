@@ -38,15 +38,21 @@ def test_native_vector_env_equals_n_single_envs_through_autoresets(env_id, kwarg
     n = 20  # above the parallel threshold, so the multi-threaded kernel is the one compared
     native, reference = _pair(env_id, n, **kwargs)
     assert isinstance(native.unwrapped, SaferVectorEnv)
-    assert data_equivalence(native.reset(seed=42), reference.reset(seed=42))
-    native.action_space.seed(1)
-    resets = 0
-    for _ in range(140):  # two autoresets of every env
+    _assert_same_steps(native, reference, seed=42, steps=140)  # two autoresets of every env
+
+
+def _assert_same_steps(native, reference, seed: int, steps: int) -> None:
+    """Same reset and, under the same random actions, the same steps; every env ends at
+    least twice on the way."""
+    assert data_equivalence(native.reset(seed=seed), reference.reset(seed=seed))
+    native.action_space.seed(seed)
+    ended = 0
+    for _ in range(steps):
         actions = native.action_space.sample()
         a, b = native.step(actions), reference.step(actions)
         assert data_equivalence(a, b, exact=True)
-        resets += int(np.sum(a[2] | a[3]))
-    assert resets >= 2 * n
+        ended += int(np.sum(a[2] | a[3]))
+    assert ended >= 2 * native.num_envs
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -62,15 +68,7 @@ def test_next_step_autoreset_equals_gymnasiums_sync_vector_env(env_id):
         vector_kwargs={"autoreset_mode": AutoresetMode.NEXT_STEP},
     )  # fmt: skip
     assert native.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    assert data_equivalence(native.reset(seed=7), reference.reset(seed=7))
-    native.action_space.seed(2)
-    resets = 0
-    for _ in range(150):  # two autoresets of every env
-        actions = native.action_space.sample()
-        a, b = native.step(actions), reference.step(actions)
-        assert data_equivalence(a, b, exact=True)
-        resets += int(np.sum(a[2] | a[3]))
-    assert resets >= 2 * n
+    _assert_same_steps(native, reference, seed=7, steps=150)  # reset steps in between
 
 
 def test_next_step_autoreset_draws_the_same_episodes_as_same_step():
