@@ -231,6 +231,13 @@ def evaluate_policies(
     policy instead. Either way each policy runs with one thread, so the numbers are the
     same digit for digit."""
     specs = list(dict.fromkeys([*specs, REFERENCE] if REFERENCE not in specs else specs))
+    names = [policy_name(spec) for spec in specs]
+    twice = sorted({name for name in names if names.count(name) > 1})
+    if twice:
+        raise ValueError(
+            f"two policies would be reported as {', '.join(map(repr, twice))}: a policy is named "
+            "after its file or folder, so give the runs distinct folder names (a symlink will do)"
+        )
     for spec in specs:
         check_policy_spec(spec)
         trained = run_env_config(spec)

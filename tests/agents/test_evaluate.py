@@ -78,6 +78,15 @@ def test_ray_tasks_give_the_numbers_of_processes_digit_for_digit(tmp_path, monke
     assert ours == (tmp_path / "processes.json").read_text()
 
 
+def test_two_policies_of_the_same_name_are_refused(tmp_path, capsys):
+    for name in ("a", "b"):
+        (tmp_path / name / "run").mkdir(parents=True)
+        (tmp_path / name / "run" / "final_model.zip").write_bytes(b"")
+    with pytest.raises(SystemExit):
+        main([str(tmp_path / "a" / "run"), str(tmp_path / "b" / "run"), "--seeds", "0:2"])
+    assert "two policies would be reported as 'run'" in capsys.readouterr().err
+
+
 def test_ray_and_processes_together_or_a_dead_address_fail_cleanly(capsys):
     with pytest.raises(SystemExit):
         main(["single", "--ray", "--processes", "2"])
