@@ -375,7 +375,10 @@ def _trial_name(trial) -> str:
 
 def summarize(sweep: SweepConfig, points: list[dict], grid, wall: float) -> dict[str, Any]:
     """Per point: the final validation median eps_I over seeds and its ratio to the triple
-    spin-up's on the same plants; the Ray overhead of the whole run."""
+    spin-up's on the same plants; the Ray overhead of the whole run. A trial that ended
+    without finishing its training was stopped early by the scheduler (ASHA), unless the
+    sweep was interrupted (then ``--resume`` runs it again)."""
+    interrupted = max(0, len(grid) - grid.num_terminated - grid.num_errors)
     trials = []
     for result in grid:
         metrics = result.metrics or {}
@@ -394,13 +397,18 @@ def summarize(sweep: SweepConfig, points: list[dict], grid, wall: float) -> dict
                 "error": None if result.error is None else str(result.error),
             }
         )
+        trials[-1]["stopped_early"] = bool(
+            not trials[-1]["done"] and trials[-1]["error"] is None and not interrupted
+        )
     triple = _triple_references(sweep, points)
     rows = []
     for index, point in enumerate(points):
         done = [t for t in trials if t["point"] == index and t["done"]]
         eps = np.array([t["eps_I_median"] for t in done], dtype=float)
         ratio = eps / triple[index]
-        row = {"point": index, "params": point, "seeds_done": len(done), "seeds": sweep.seeds}
+        stopped = sum(1 for t in trials if t["point"] == index and t["stopped_early"])
+        row = {"point": index, "params": point, "seeds_done": len(done), "seeds": sweep.seeds,
+               "seeds_stopped_early": stopped}  # fmt: skip
         for key, values in (("eps_I", eps), ("ratio_to_triple", ratio)):
             row.update(_stats(values, key))
         row["triple_eps_I_median"] = triple[index]
@@ -419,6 +427,7 @@ def summarize(sweep: SweepConfig, points: list[dict], grid, wall: float) -> dict
         "points": rows,
         "trials": trials,
         "best_point": None if best is None else best["point"],
+        "interrupted_trials": interrupted,
         "wall_seconds": wall,
         "trial_train_seconds_sum": sum(trained),
         "concurrency": concurrency,
@@ -494,7 +503,8 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
             [
                 str(r["point"]),
                 params,
-                f"{r['seeds_done']}/{r['seeds']}",
+                f"{r['seeds_done']}/{r['seeds']}"
+                + (f" ({r['seeds_stopped_early']} stopped)" if r["seeds_stopped_early"] else ""),
                 _pm(r["eps_I_mean"], r["eps_I_sd"]),
                 _short(r["eps_I_min"]),
                 _short(r["eps_I_max"]),
@@ -631,10 +641,13 @@ def main(argv: list[str] | None = None, prog: str = "massprops sweep") -> int:
     except ValueError as error:
         parser.error(str(error))
     print(format_table(summary))
-    unfinished = sum(1 for t in summary["trials"] if not t["done"])
     missing = len(expand_points(sweep)) * sweep.seeds - len(summary["trials"])
-    if unfinished or missing:
-        print(f"{unfinished + missing} trials did not finish; continue with --resume")
+    stopped = sum(t["stopped_early"] for t in summary["trials"])
+    if stopped:
+        print(f"{stopped} trials were stopped early by the scheduler (not in the statistics)")
+    if summary["interrupted_trials"] or missing:
+        print(f"{summary['interrupted_trials'] or missing} trials did not finish; "
+              "continue with --resume")  # fmt: skip
     folder = Path(args.storage or DEFAULT_STORAGE).resolve() / sweep.name
     print(f"wrote {folder}/results.json, .csv, .md, curves.png" + (
         ", best.yaml" if summary["best_point"] is not None else ""))  # fmt: skip

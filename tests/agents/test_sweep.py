@@ -197,3 +197,41 @@ def test_an_interrupted_sweep_resumes(local_ray, tmp_path):
 def test_every_shipped_sweep_file_loads(path):
     sweep = load_sweep(path)
     assert sweep.seeds >= 1 and expand_points(sweep)
+
+
+class _Result:
+    def __init__(self, path, error=None, **metrics):
+        self.path, self.error, self.metrics = str(path), error, metrics
+
+
+class _Grid(list):
+    def __init__(self, results, terminated, errors):
+        super().__init__(results)
+        self.num_terminated, self.num_errors = terminated, errors
+
+
+def test_the_summary_keeps_finished_seeds_and_tells_stopped_from_interrupted(tmp_path, monkeypatch):
+    import agents.sweep as sweep_module
+
+    monkeypatch.setattr(sweep_module, "cluster_cpus", lambda: 2)
+    sweep = load_sweep(_write(tmp_path, seeds=3, overrides=TINY))
+    finished = {"point": 0, "done": True, "train_seconds": 10.0, "timesteps": 2048}
+    results = [
+        _Result(tmp_path / "a", seed=0, eps_I_median=0.2, **finished),
+        _Result(tmp_path / "b", seed=1, eps_I_median=0.4, **finished),
+        _Result(tmp_path / "c", point=0, seed=2, done=False, eps_I_median=3.0, timesteps=1024),
+    ]
+    stopped = sweep_module.summarize(sweep, [{}], _Grid(results, 3, 0), wall=25.0)
+    (row,) = stopped["points"]
+    assert (row["seeds_done"], row["seeds_stopped_early"]) == (2, 1)
+    assert row["eps_I_mean"] == pytest.approx(0.3)
+    assert row["eps_I_sd"] == pytest.approx(0.1414, 1e-3)
+    assert (row["eps_I_min"], row["eps_I_max"]) == (0.2, 0.4)
+    triple = row["triple_eps_I_median"]
+    assert row["ratio_to_triple_max"] == pytest.approx(0.4 / triple)
+    assert stopped["interrupted_trials"] == 0 and stopped["best_point"] == 0
+    assert stopped["ray_overhead_fraction"] == pytest.approx(1 - 10.0 / 25.0)  # 20 s / 2
+    assert stopped["ray_overhead_fraction_packed"] == pytest.approx(1 - 10.0 / 25.0)
+    interrupted = sweep_module.summarize(sweep, [{}], _Grid(results, 2, 0), wall=25.0)
+    assert interrupted["interrupted_trials"] == 1
+    assert interrupted["points"][0]["seeds_stopped_early"] == 0
