@@ -33,9 +33,9 @@ def connect(address: str | None = None, num_cpus: int | None = None) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         if address is None:
-            ray.init(
-                num_cpus=num_cpus, include_dashboard=False, log_to_driver=False,
-                configure_logging=False,
+            ray.init(  # "local": a new Ray of its own, even if another one runs here
+                address="local", num_cpus=num_cpus, include_dashboard=False,
+                log_to_driver=False, configure_logging=False,
             )  # fmt: skip
         else:
             ray.init(address=address, log_to_driver=False, configure_logging=False)
