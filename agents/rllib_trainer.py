@@ -147,7 +147,8 @@ def load_rllib_policy(path: Path, name: str) -> RLlibPolicy:
     folder = rllib_module_path(path)
     if folder is None:
         raise ValueError(f"{str(path)!r} holds no RLlib module checkpoint")
-    return RLlibPolicy(RLModule.from_checkpoint(folder), name=name)
+    # RLlib reads checkpoints through pyarrow, which takes absolute paths only.
+    return RLlibPolicy(RLModule.from_checkpoint(str(folder.resolve())), name=name)
 
 
 def train_rllib(

@@ -70,7 +70,7 @@ def test_the_yaml_means_the_same_to_rllib():
 
 
 @needs_rllib
-def test_rllib_trains_the_registered_env_and_evaluate_loads_its_checkpoint(tmp_path):
+def test_rllib_trains_the_registered_env_and_evaluate_loads_its_checkpoint(tmp_path, monkeypatch):
     from agents.evaluate import main as evaluate_main
     from massprops_env.vector_env import SaferVectorEnv
 
@@ -86,7 +86,8 @@ def test_rllib_trains_the_registered_env_and_evaluate_loads_its_checkpoint(tmp_p
     # The best module, loaded by massprops evaluate on the validation plants, is the policy
     # the validation scored best: the same median error.
     out = tmp_path / "evaluation.json"
-    assert evaluate_main([str(run), "--seeds", "500000:4", "--json", str(out)]) == 0
+    monkeypatch.chdir(tmp_path)  # a relative path, as a user types it
+    assert evaluate_main(["run", "--seeds", "500000:4", "--json", str(out)]) == 0
     evaluated = json.loads(out.read_text())["policies"]["run"]["eps_I_median"]
     best = int(np.argmin(history["score"]))
     assert evaluated == pytest.approx(history["eps_I_median"][best], rel=1e-12)
