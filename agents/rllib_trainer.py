@@ -56,11 +56,55 @@ def require_rllib() -> None:
         raise ValueError(f"{RLLIB_HINT} ({error})") from None
 
 
+def sb3_initialized_module_class():
+    """RLlib's default PPO module, initialised as SB3's MlpPolicy is (orthogonal weights:
+    gain sqrt(2) in the hidden layers, 0.01 on the policy head so that the first policy is
+    near uniform, 1 on the value head; zero biases). RLlib's catalog ignores the head
+    initializer options, hence a subclass."""
+    import torch
+    from ray.rllib.algorithms.ppo.torch.default_ppo_torch_rl_module import (
+        DefaultPPOTorchRLModule,
+    )
+
+    return _define_sb3_module(DefaultPPOTorchRLModule, torch)
+
+
+_SB3_MODULE = None
+
+
+def _define_sb3_module(base, torch):
+    global _SB3_MODULE
+    if _SB3_MODULE is None:
+
+        class SB3InitPPOTorchRLModule(base):
+            def setup(self):
+                super().setup()
+                for part, gain in ((self.encoder, 2**0.5), (self.pi, 0.01), (self.vf, 1.0)):
+                    for layer in part.modules():
+                        if isinstance(layer, torch.nn.Linear):
+                            torch.nn.init.orthogonal_(layer.weight, gain=gain)
+                            torch.nn.init.zeros_(layer.bias)
+
+        SB3InitPPOTorchRLModule.__module__ = __name__
+        SB3InitPPOTorchRLModule.__qualname__ = "SB3InitPPOTorchRLModule"
+        globals()["SB3InitPPOTorchRLModule"] = _SB3_MODULE = SB3InitPPOTorchRLModule
+    return _SB3_MODULE
+
+
+def __getattr__(name: str):
+    # Checkpoints name the module class agents.rllib_trainer.SB3InitPPOTorchRLModule; it
+    # is defined on first use so that importing this module needs no Ray.
+    if name == "SB3InitPPOTorchRLModule":
+        return sb3_initialized_module_class()
+    raise AttributeError(name)
+
+
 def algorithm_config(config: TrainConfig, env_runners: int = 0):
     """RLlib's PPOConfig for ``config``: one learner in this process; ``env_runners`` remote
     samplers (0: sample in this process, the fastest on one small machine)."""
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     if config.normalize_observations:
         raise ValueError("normalize_observations=True: not supported by the RLlib trainer")
@@ -89,10 +133,13 @@ def algorithm_config(config: TrainConfig, env_runners: int = 0):
             vf_clip_param=float("inf"),  # nor a clipped value loss (clip_range_vf=None)
         )
         .rl_module(
-            model_config=DefaultModelConfig(
-                fcnet_hiddens=list(ppo.net_arch),
-                fcnet_activation=ppo.activation_fn,
-                vf_share_layers=False,  # SB3's MlpPolicy: separate actor and critic nets
+            rl_module_spec=RLModuleSpec(
+                module_class=sb3_initialized_module_class(),
+                model_config=DefaultModelConfig(
+                    fcnet_hiddens=list(ppo.net_arch),
+                    fcnet_activation=ppo.activation_fn,
+                    vf_share_layers=False,  # SB3's MlpPolicy: separate actor and critic nets
+                ),
             )
         )
         .learners(num_learners=0)

@@ -65,8 +65,40 @@ def test_the_yaml_means_the_same_to_rllib():
     assert rllib.env == "massprops_env:MassProps/SaferInertia-v0"
     assert rllib.gym_env_vectorize_mode == "vector_entry_point"
     assert rllib.env_config["autoreset_mode"] == "NextStep"
-    assert rllib.model_config["fcnet_hiddens"] == list(ppo.net_arch)
-    assert rllib.model_config["fcnet_activation"] == ppo.activation_fn
+    spec = rllib.rl_module_spec
+    assert spec.model_config.fcnet_hiddens == list(ppo.net_arch)
+    assert spec.model_config.fcnet_activation == ppo.activation_fn
+    assert not spec.model_config.vf_share_layers
+
+
+@needs_rllib
+def test_the_rllib_module_starts_as_sb3s_policy_does(tmp_path):
+    """Orthogonal weights, a 0.01 gain on the policy head (a near-uniform first policy),
+    zero biases."""
+    import torch
+
+    from agents.rllib_trainer import RLlibPolicy, algorithm_config, load_rllib_policy
+    from massprops_env.vector_env import SaferVectorEnv
+
+    config = load_train_config()
+    env = SaferVectorEnv(num_envs=1, **config.env_kwargs)
+    spec = algorithm_config(config).rl_module_spec
+    spec.observation_space, spec.action_space = (
+        env.single_observation_space,
+        env.single_action_space,
+    )
+    module = spec.build()
+    first = module.encoder.actor_encoder.net.mlp[0].weight.detach()
+    product = first.T @ first  # 128 x n_obs: orthonormal columns times the gain
+    torch.testing.assert_close(product, 2.0 * torch.eye(first.shape[1]), atol=1e-5, rtol=0)
+    head = module.pi.net.mlp[0]
+    assert float(head.weight.detach().abs().max()) < 0.01 and not head.bias.detach().any()
+    with torch.no_grad():
+        logits = module.forward_inference({"obs": torch.zeros(4, first.shape[1])})
+    assert float(logits["action_dist_inputs"].abs().max()) < 1e-6  # uniform at obs 0
+    module.save_to_path(str(tmp_path / "module"))
+    loaded = load_rllib_policy(tmp_path / "module", "module")
+    assert isinstance(loaded, RLlibPolicy) and type(loaded.module) is type(module)
 
 
 @needs_rllib
