@@ -376,9 +376,10 @@ def _trial_name(trial) -> str:
 def summarize(sweep: SweepConfig, points: list[dict], grid, wall: float) -> dict[str, Any]:
     """Per point: the final validation median eps_I over seeds and its ratio to the triple
     spin-up's on the same plants; the Ray overhead of the whole run. A trial that ended
-    without finishing its training was stopped early by the scheduler (ASHA), unless the
-    sweep was interrupted (then ``--resume`` runs it again)."""
-    interrupted = max(0, len(grid) - grid.num_terminated - grid.num_errors)
+    without finishing its training (and without an error) was stopped early by the
+    scheduler if the sweep has one (ASHA), else cut off by an interruption (then
+    ``--resume`` runs it again). Tune's trial states do not tell the two apart: after
+    Ctrl-C an unfinished trial may count as terminated."""
     trials = []
     for result in grid:
         metrics = result.metrics or {}
@@ -397,9 +398,10 @@ def summarize(sweep: SweepConfig, points: list[dict], grid, wall: float) -> dict
                 "error": None if result.error is None else str(result.error),
             }
         )
-        trials[-1]["stopped_early"] = bool(
-            not trials[-1]["done"] and trials[-1]["error"] is None and not interrupted
-        )
+        unfinished = not trials[-1]["done"] and trials[-1]["error"] is None
+        trials[-1]["stopped_early"] = bool(unfinished and sweep.scheduler is not None)
+        trials[-1]["interrupted"] = bool(unfinished and sweep.scheduler is None)
+    interrupted = sum(t["interrupted"] for t in trials)
     triple = _triple_references(sweep, points)
     rows = []
     for index, point in enumerate(points):

@@ -1,6 +1,7 @@
 """Sweeps on Ray Tune: the sweep file's validation, the points, the smoke sweep end to end on
 local Ray, and resuming an interrupted sweep."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -204,24 +205,19 @@ class _Result:
         self.path, self.error, self.metrics = str(path), error, metrics
 
 
-class _Grid(list):
-    def __init__(self, results, terminated, errors):
-        super().__init__(results)
-        self.num_terminated, self.num_errors = terminated, errors
-
-
 def test_the_summary_keeps_finished_seeds_and_tells_stopped_from_interrupted(tmp_path, monkeypatch):
     import agents.sweep as sweep_module
 
     monkeypatch.setattr(sweep_module, "cluster_cpus", lambda: 2)
-    sweep = load_sweep(_write(tmp_path, seeds=3, overrides=TINY))
+    asha = {"asha": {"grace_period": 1024}}
+    sweep = load_sweep(_write(tmp_path, seeds=3, overrides=TINY, scheduler=asha))
     finished = {"point": 0, "done": True, "train_seconds": 10.0, "timesteps": 2048}
     results = [
         _Result(tmp_path / "a", seed=0, eps_I_median=0.2, **finished),
         _Result(tmp_path / "b", seed=1, eps_I_median=0.4, **finished),
         _Result(tmp_path / "c", point=0, seed=2, done=False, eps_I_median=3.0, timesteps=1024),
     ]
-    stopped = sweep_module.summarize(sweep, [{}], _Grid(results, 3, 0), wall=25.0)
+    stopped = sweep_module.summarize(sweep, [{}], results, wall=25.0)
     (row,) = stopped["points"]
     assert (row["seeds_done"], row["seeds_stopped_early"]) == (2, 1)
     assert row["eps_I_mean"] == pytest.approx(0.3)
@@ -232,6 +228,8 @@ def test_the_summary_keeps_finished_seeds_and_tells_stopped_from_interrupted(tmp
     assert stopped["interrupted_trials"] == 0 and stopped["best_point"] == 0
     assert stopped["ray_overhead_fraction"] == pytest.approx(1 - 10.0 / 25.0)  # 20 s / 2
     assert stopped["ray_overhead_fraction_packed"] == pytest.approx(1 - 10.0 / 25.0)
-    interrupted = sweep_module.summarize(sweep, [{}], _Grid(results, 2, 0), wall=25.0)
+    without_scheduler = dataclasses.replace(sweep, scheduler=None)
+    interrupted = sweep_module.summarize(without_scheduler, [{}], results, wall=25.0)
     assert interrupted["interrupted_trials"] == 1
     assert interrupted["points"][0]["seeds_stopped_early"] == 0
+    assert interrupted["points"][0]["eps_I_mean"] == pytest.approx(0.3)
