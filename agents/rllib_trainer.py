@@ -19,6 +19,7 @@ extra and virtual environment; nothing here imports Ray before a run starts.
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from pathlib import Path
@@ -56,39 +57,29 @@ def require_rllib() -> None:
         raise ValueError(f"{RLLIB_HINT} ({error})") from None
 
 
+@functools.cache
 def sb3_initialized_module_class():
     """RLlib's default PPO module, initialised as SB3's MlpPolicy is (orthogonal weights:
     gain sqrt(2) in the hidden layers, 0.01 on the policy head so that the first policy is
     near uniform, 1 on the value head; zero biases). RLlib's catalog ignores the head
-    initializer options, hence a subclass."""
+    initializer options, hence a subclass, defined on first use so that importing this
+    module needs no Ray."""
     import torch
     from ray.rllib.algorithms.ppo.torch.default_ppo_torch_rl_module import (
         DefaultPPOTorchRLModule,
     )
 
-    return _define_sb3_module(DefaultPPOTorchRLModule, torch)
+    class SB3InitPPOTorchRLModule(DefaultPPOTorchRLModule):
+        def setup(self):
+            super().setup()
+            for part, gain in ((self.encoder, 2**0.5), (self.pi, 0.01), (self.vf, 1.0)):
+                for layer in part.modules():
+                    if isinstance(layer, torch.nn.Linear):
+                        torch.nn.init.orthogonal_(layer.weight, gain=gain)
+                        torch.nn.init.zeros_(layer.bias)
 
-
-_SB3_MODULE = None
-
-
-def _define_sb3_module(base, torch):
-    global _SB3_MODULE
-    if _SB3_MODULE is None:
-
-        class SB3InitPPOTorchRLModule(base):
-            def setup(self):
-                super().setup()
-                for part, gain in ((self.encoder, 2**0.5), (self.pi, 0.01), (self.vf, 1.0)):
-                    for layer in part.modules():
-                        if isinstance(layer, torch.nn.Linear):
-                            torch.nn.init.orthogonal_(layer.weight, gain=gain)
-                            torch.nn.init.zeros_(layer.bias)
-
-        SB3InitPPOTorchRLModule.__module__ = __name__
-        SB3InitPPOTorchRLModule.__qualname__ = "SB3InitPPOTorchRLModule"
-        globals()["SB3InitPPOTorchRLModule"] = _SB3_MODULE = SB3InitPPOTorchRLModule
-    return _SB3_MODULE
+    SB3InitPPOTorchRLModule.__qualname__ = "SB3InitPPOTorchRLModule"
+    return SB3InitPPOTorchRLModule
 
 
 def __getattr__(name: str):

@@ -51,6 +51,7 @@ import numpy as np
 import yaml
 
 from agents.config import CONFIG_DIR, TrainConfig, parse_train_config
+from agents.ray_cluster import cluster_cpus, connect
 from massprops_env.config import check_keys, read_yaml
 
 SWEEP_KEYS = {
@@ -312,8 +313,6 @@ def run_sweep(
     os.environ.setdefault("TUNE_WARN_EXCESSIVE_EXPERIMENT_CHECKPOINT_SYNC_THRESHOLD_S", "0")
     from ray import tune
 
-    from agents.ray_cluster import connect
-
     started = time.perf_counter()
     connect(address)
     storage = Path(storage or DEFAULT_STORAGE).resolve()
@@ -449,12 +448,6 @@ def _makespan(durations: list[float], slots: int) -> float:
     for duration in durations:
         free[free.index(min(free))] += duration
     return max(free) if durations else 0.0
-
-
-def cluster_cpus() -> int:
-    from agents.ray_cluster import cluster_cpus as cpus
-
-    return cpus()
 
 
 def _stats(values: np.ndarray, key: str) -> dict[str, float | None]:

@@ -74,10 +74,6 @@ def make_validation_callback(
         def best(self) -> float:
             return self.validator.best
 
-        @property
-        def history(self) -> dict[str, list]:
-            return self.validator.history
-
         def _on_step(self) -> bool:
             if self.n_calls % self.every == 0:
                 self.evaluate()

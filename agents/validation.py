@@ -39,6 +39,7 @@ class Validator:
         self.information = config.env_kwargs.get("reward_mode") == "information"
         self.best = np.inf
         self.history: dict[str, list] = {key: [] for key in HISTORY_KEYS}
+        self.rate_violations = 0  # in the last evaluation
 
     def evaluate(self, policy, timesteps: int) -> tuple[dict[str, float], bool]:
         """Evaluate ``policy`` (an `agents.rollout.Policy`) after ``timesteps`` steps; returns

@@ -128,14 +128,8 @@ class SaferVectorEnv(VectorEnv):
                 masked[done] = value[done]
                 final_info[key], final_info[f"_{key}"] = masked, mask.copy()
             if self.config.record_episode:
-                recordings = np.full(self.num_envs, None, dtype=object)
-                for i in done:
-                    recordings[i] = self.engine.recording(i)
-                final_info["recording"], final_info["_recording"] = recordings, mask.copy()
-            fresh = self.engine.reset(done, [self._rngs[i] for i in done])
-            obs[done] = fresh.obs
-            for key, value in self.engine.info(done).items():
-                info[key][done] = value
+                final_info["recording"], final_info["_recording"] = self._recordings(done)
+            self._write_reset(done, self._reset_envs(done), obs, info)
             info.update(
                 final_obs=final_obs, _final_obs=mask, final_info=final_info, _final_info=mask.copy()
             )
@@ -153,26 +147,39 @@ class SaferVectorEnv(VectorEnv):
         """NEXT_STEP autoreset: envs that ended on the last step are reset instead of stepped
         (their plant and noise drawn from their generators exactly as SAME_STEP would)."""
         ended = np.flatnonzero(self._ended)
-        if ended.size:
-            fresh = self.engine.reset(ended, [self._rngs[i] for i in ended])
+        # Reset before the step (held through it), so the kernel never steps an ended episode.
+        fresh_obs = self._reset_envs(ended) if ended.size else None
         obs, reward, terminated, truncated, info, done = self._advance(actions, hold=ended)
         if ended.size:
-            obs[ended] = fresh.obs
+            self._write_reset(ended, fresh_obs, obs, info)
             reward[ended] = 0.0
             terminated[ended] = truncated[ended] = False
-            for key, value in self.engine.info(ended).items():
-                info[key][ended] = value
             done = np.setdiff1d(done, ended)
         self._ended[:] = False
         self._ended[done] = True
         if done.size and self.config.record_episode:
-            recordings = np.full(self.num_envs, None, dtype=object)
-            for i in done:
-                recordings[i] = self.engine.recording(i)
-            mask = np.zeros(self.num_envs, dtype=bool)
-            mask[done] = True
-            info.update(recording=recordings, _recording=mask)
+            info["recording"], info["_recording"] = self._recordings(done)
         return obs, reward, terminated, truncated, info
+
+    def _reset_envs(self, index: np.ndarray) -> np.ndarray:
+        """Start new episodes in envs ``index`` from their own generators; their first obs."""
+        return self.engine.reset(index, [self._rngs[i] for i in index]).obs
+
+    def _write_reset(self, index: np.ndarray, fresh_obs: np.ndarray, obs, info) -> None:
+        """Put the new episodes' first observation and info into this step's outputs."""
+        obs[index] = fresh_obs
+        for key, value in self.engine.info(index).items():
+            info[key][index] = value
+
+    def _recordings(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The finished episodes of envs ``index`` (an object array, None elsewhere) and
+        their mask."""
+        recordings = np.full(self.num_envs, None, dtype=object)
+        mask = np.zeros(self.num_envs, dtype=bool)
+        for i in index:
+            recordings[i] = self.engine.recording(i)
+        mask[index] = True
+        return recordings, mask
 
     def action_masks(self) -> np.ndarray:
         """Valid actions of every env now (N, 13) or (N, 18)."""
