@@ -22,6 +22,7 @@ from massprops_env.core.reward import REWARD_MODES
 
 if TYPE_CHECKING:
     from massprops_env.core.episodes import EpisodeParams
+    from massprops_env.core.errors import ErrorSources
 
 INERTIA_ENV_ID = "MassProps/SaferInertia-v0"
 FULL_ENV_ID = "MassProps/SaferMassProps-v0"
@@ -37,6 +38,14 @@ _NON_NEGATIVE = (
     "jet_budget", "rate_limit_penalty", "axis_tilt_deg", "com_offset_m", "gyro_noise_deg_s",
     "cond_weight", "error_weight", "propellant_cost",
 )  # fmt: skip
+ERROR_FIELDS = (
+    "thrust_error", "jet_misalignment_deg", "gyro_bias_range_deg_s", "gyro_scale_error",
+    "gyro_misalignment_deg", "gyro_quantization_deg_s", "gravity_gradient_torque_nm",
+    "aero_torque_nm", "solar_torque_nm",
+)  # fmt: skip
+"""The true plant's errors (`core.errors`): all 0 (off) by default, drawn per episode."""
+_FRACTIONS = ("thrust_error", "gyro_scale_error")
+_ANGLES_DEG = ("jet_misalignment_deg", "gyro_misalignment_deg")
 
 
 @dataclass(frozen=True)
@@ -74,6 +83,25 @@ class EnvConfig:
         log10_cond_cap: log10 cond(Phi) is capped here (also while Phi is rank-deficient).
         error_floor_percent: eps below this counts as this in the reward, percent.
         error_cap_percent: eps above this (or while rank-deficient) counts as this, percent.
+        thrust_error: each jet's thrust is the nominal times 1 + U(-e, e) per episode,
+            fraction in [0, 1).
+        jet_misalignment_deg: each jet's direction is turned by U(0, a) about a random axis
+            perpendicular to it per episode, deg in [0, 90].
+        gyro_bias_range_deg_s: each gyro axis's bias is U(-b, b) per episode (on top of
+            ``gyro_bias_deg_s``), deg/s.
+        gyro_scale_error: each gyro axis's scale factor is 1 + U(-s, s) per episode,
+            fraction in [0, 1).
+        gyro_misalignment_deg: each gyro sensing axis is turned by U(0, a) about a random
+            axis perpendicular to it per episode, deg in [0, 90].
+        gyro_quantization_deg_s: gyro samples are rounded to multiples of this, deg/s per
+            count (0: none).
+        gravity_gradient_torque_nm: a constant torque of this magnitude in a random body
+            direction per episode, N m (Table 6's gravity gradient: 0.76e-4).
+        aero_torque_nm: the same for aerodynamic drag, N m (Table 6: 7.0e-4).
+        solar_torque_nm: the same for solar radiation pressure, N m (Table 6: 0.05e-4).
+
+    The error fields describe the true plant only: the estimators (the env's and any run
+    on a recording) are given the nominal jets and gyro, as a flight computer is.
     """
 
     estimate_com: bool = False
@@ -102,6 +130,15 @@ class EnvConfig:
     log10_cond_cap: float = 8.0
     error_floor_percent: float = 1e-3
     error_cap_percent: float = 100.0
+    thrust_error: float = 0.0
+    jet_misalignment_deg: float = 0.0
+    gyro_bias_range_deg_s: float = 0.0
+    gyro_scale_error: float = 0.0
+    gyro_misalignment_deg: float = 0.0
+    gyro_quantization_deg_s: float = 0.0
+    gravity_gradient_torque_nm: float = 0.0
+    aero_torque_nm: float = 0.0
+    solar_torque_nm: float = 0.0
 
     def __post_init__(self) -> None:
         check_field_types(self, int_minimum=1)
@@ -124,8 +161,12 @@ class EnvConfig:
             )
         for name in _POSITIVE:
             _require(getattr(self, name) > 0, name, getattr(self, name), "must be positive")
-        for name in _NON_NEGATIVE:
+        for name in _NON_NEGATIVE + ERROR_FIELDS:
             _require(getattr(self, name) >= 0, name, getattr(self, name), "must be non-negative")
+        for name in _FRACTIONS:
+            _require(getattr(self, name) < 1, name, getattr(self, name), "must be below 1")
+        for name in _ANGLES_DEG:
+            _require(getattr(self, name) <= 90, name, getattr(self, name), "must be at most 90")
         _require(
             0 <= self.moment_spread < 0.5,
             "moment_spread",
@@ -161,6 +202,27 @@ class EnvConfig:
     def max_episode_steps(self) -> int:
         """Decision intervals per episode."""
         return round(self.episode_duration / self.decision_interval)
+
+    @property
+    def errors_on(self) -> bool:
+        """Any true-plant error is on."""
+        return any(getattr(self, name) > 0 for name in ERROR_FIELDS)
+
+    def error_sources(self) -> ErrorSources:
+        """The core's `ErrorSources` of these error fields (SI units)."""
+        from massprops_env.core.errors import ErrorSources
+
+        return ErrorSources(
+            thrust_error=self.thrust_error,
+            jet_misalignment=math.radians(self.jet_misalignment_deg),
+            gyro_bias=math.radians(self.gyro_bias_range_deg_s),
+            gyro_scale_error=self.gyro_scale_error,
+            gyro_misalignment=math.radians(self.gyro_misalignment_deg),
+            gyro_quantization=math.radians(self.gyro_quantization_deg_s),
+            gravity_gradient_torque=self.gravity_gradient_torque_nm,
+            aerodynamic_torque=self.aero_torque_nm,
+            solar_pressure_torque=self.solar_torque_nm,
+        )
 
     @property
     def information_tracked(self) -> bool:
@@ -216,6 +278,7 @@ class EnvConfig:
                 error_floor_percent=self.error_floor_percent,
                 error_cap_percent=self.error_cap_percent,
             ),
+            errors=self.error_sources(),
         )
 
     def as_kwargs(self) -> dict[str, Any]:
@@ -302,6 +365,34 @@ def env_section(data: dict[str, Any], source: str = "config") -> tuple[str, dict
     except ValueError as error:
         raise ValueError(f"{source}: {error}") from None
     return env_id, config.as_kwargs()
+
+
+SINGLE_SOURCE_PRESETS = (
+    "thrust_error", "jet_misalignment", "gyro_bias", "gyro_scale", "gyro_misalignment",
+    "gyro_quantization", "gravity_gradient", "aero_drag", "solar_pressure",
+)  # fmt: skip
+"""The presets in ``configs/env/`` that each turn one error source on at its flight value."""
+ERROR_PRESETS = ("paper", "flight", "bias_and_torques", *SINGLE_SOURCE_PRESETS)
+"""Every error preset: none ("paper"), all ("flight"), the gyro bias with Table 6's torques,
+and each single source."""
+
+
+def error_preset(name: str) -> dict[str, float]:
+    """The error fields (`ERROR_FIELDS`, every one given) of a named preset.
+
+    Raises ValueError naming an unknown preset, or a preset file that sets anything but
+    error fields (a preset describes the world, not the env's other settings).
+    """
+    if name not in ERROR_PRESETS:
+        close = difflib.get_close_matches(str(name), ERROR_PRESETS, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"unknown error preset {name!r}{hint}; known: {', '.join(ERROR_PRESETS)}")
+    path = CONFIG_DIR / "env" / f"{name}.yaml"
+    kwargs = read_yaml(path).get("env_kwargs") or {}
+    check_keys(kwargs, set(ERROR_FIELDS), f"error field in {path}")
+    defaults = EnvConfig()
+    config = EnvConfig(**{**{f: getattr(defaults, f) for f in ERROR_FIELDS}, **kwargs})
+    return {f: getattr(config, f) for f in ERROR_FIELDS}
 
 
 def load_env_config(path: str | Path) -> tuple[str, dict[str, Any]]:

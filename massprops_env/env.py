@@ -130,6 +130,18 @@ class SaferEnv(gym.Env):
     ``MassProperties``). The jets stay where Table 2's c.m. put them. A seed reproduces the
     plant and all gyro noise (drawn at reset for the whole episode).
 
+    ## The real jetpack's errors (off by default)
+    The error fields (`massprops_env.config.ERROR_FIELDS`; presets in ``configs/env/``:
+    ``paper`` none, ``flight`` all, one file per source) make the true plant differ from the
+    nominal model in its jets (per-jet thrust magnitude and direction), its gyro (per-axis
+    bias, scale factor, sensing-axis misalignment, quantization) and its environment
+    (Table 6's gravity-gradient, aerodynamic and solar-pressure torques, each constant in a
+    random body direction). They are drawn at reset from the episode's generator, after the
+    plant and the noise (`massprops_env.core.errors`). The onboard estimator (and any run on
+    a recording) is given the nominal jets and gyro, as a flight computer is; the recording
+    also carries the true jets' commands and the drawn errors. With every error off nothing
+    is drawn and the episodes are the idealised ones bit for bit.
+
     ## Episode End
     - Termination: the true body rate |w| exceeds ``rate_limit_deg_s`` (default 60 deg/s;
       the paper's maneuvers peak near 53) in any gyro sample; the step carries the penalty.
@@ -167,7 +179,8 @@ class SaferEnv(gym.Env):
 
     ## Version History
     - v0: initial version; later additions with defaults that keep it unchanged:
-      ``reward_mode``, ``track_information``, ``record_episode``.
+      ``reward_mode``, ``track_information``, ``record_episode``, and the error fields
+      (``thrust_error`` ... ``solar_torque_nm``).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}

@@ -1,4 +1,5 @@
 import dataclasses
+import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -9,9 +10,13 @@ import massprops_env  # noqa: F401  (registers the ids)
 from massprops_env.config import (
     CONFIG_DIR,
     ENV_DEFAULTS,
+    ERROR_FIELDS,
+    ERROR_PRESETS,
     FULL_ENV_ID,
     INERTIA_ENV_ID,
+    SINGLE_SOURCE_PRESETS,
     EnvConfig,
+    error_preset,
     load_env_config,
 )
 
@@ -115,3 +120,66 @@ def test_episode_params_are_the_config_in_si_units():
     )
     assert params.max_steps == config.max_episode_steps
     assert params.samples_per_step == config.samples_per_step
+
+
+# ---------------------------------------------------------------- error presets (realism)
+
+
+def test_every_error_preset_loads_and_validates():
+    for name in ERROR_PRESETS:
+        env_id, kwargs = load_env_config(name)
+        assert env_id == "MassProps/SaferInertia-v0"
+        config = EnvConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()})
+        assert config.error_sources().any == (name != "paper")
+    assert not any(error_preset("paper").values())
+
+
+def test_each_single_source_preset_is_one_flight_value_alone():
+    flight = error_preset("flight")
+    assert all(flight[f] > 0 for f in ERROR_FIELDS)
+    seen = set()
+    for name in SINGLE_SOURCE_PRESETS:
+        on = {f: v for f, v in error_preset(name).items() if v}
+        assert len(on) == 1, name
+        ((field, value),) = on.items()
+        assert value == flight[field], name
+        seen.add(field)
+    assert seen == set(ERROR_FIELDS)
+
+
+def test_the_robust_training_run_trains_on_the_flight_preset():
+    from agents.config import load_train_config
+
+    config = load_train_config("configs/train/robust.yaml")
+    assert {f: config.env_kwargs[f] for f in ERROR_FIELDS} == error_preset("flight")
+
+
+def test_unknown_error_preset_names_it():
+    with pytest.raises(ValueError, match=r"unknown error preset 'flihgt'.*did you mean 'flight'"):
+        error_preset("flihgt")
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("thrust_error", -0.01, "non-negative"),
+        ("thrust_error", 1.0, "below 1"),
+        ("gyro_scale_error", 2.0, "below 1"),
+        ("jet_misalignment_deg", 91.0, "at most 90"),
+        ("gyro_misalignment_deg", 120.0, "at most 90"),
+        ("gyro_bias_range_deg_s", -0.05, "non-negative"),
+        ("gyro_quantization_deg_s", -1.0, "non-negative"),
+        ("aero_torque_nm", -7e-4, "non-negative"),
+    ],
+)
+def test_bad_error_fields_name_the_field(field, value, message):
+    with pytest.raises(ValueError, match=rf"{field}=.*{message}"):
+        EnvConfig(**{field: value})
+
+
+def test_error_fields_reach_the_core_in_si_units():
+    config = EnvConfig(jet_misalignment_deg=1.0, gyro_quantization_deg_s=0.025, aero_torque_nm=7e-4)
+    sources = config.episode_params().errors
+    assert sources.jet_misalignment == pytest.approx(math.radians(1.0))
+    assert sources.gyro_quantization == pytest.approx(math.radians(0.025))
+    assert sources.aerodynamic_torque == 7e-4 and sources.thrust_error == 0.0

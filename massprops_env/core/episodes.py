@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from massprops_env.core.dynamics import rk4_sample
+from massprops_env.core.errors import EpisodeErrors, ErrorSources, draw_errors, true_jet_vectors
 from massprops_env.core.estimator import (
     _CHI_COEFFS,
     _CHI_EXPONENTS,
@@ -81,6 +82,8 @@ class EpisodeParams:
             its Cramér–Rao bounds (required by the "information" reward).
         record: keep every gyro sample and command of the episode (`EpisodeBatch.recording`).
         reward: the reward's weights and caps.
+        errors: the true plant's jet, gyro and environment errors, drawn per episode (none
+            by default: the idealised world of the paper).
         samples_per_step: gyro samples per decision interval (derived).
         max_steps: decision intervals per episode (derived).
     """
@@ -99,6 +102,7 @@ class EpisodeParams:
     information: bool = False
     record: bool = False
     reward: RewardParams = field(default_factory=RewardParams)
+    errors: ErrorSources = field(default_factory=ErrorSources)
     samples_per_step: int = field(init=False)
     max_steps: int = field(init=False)
 
@@ -142,8 +146,9 @@ OBS_ESTIMATE_BOUND = 5.0
     K_DT, K_SUBSTEPS, K_INTERVAL, K_BUDGET, K_RATE_LIMIT, K_MAX_STEPS, K_W_COND, K_W_ERROR,
     K_PROPELLANT_COST, K_PENALTY, K_LOG_COND_CAP, K_LOG_ERR_FLOOR, K_LOG_ERR_CAP, K_NOISE_VAR,
     K_RANK_TOL, K_TRUST, K_ESTIMATE_COM, K_COMPENSATE, K_OBSERVE_ESTIMATOR, K_INFORMATION,
-    K_REWARD_INFORMATION, K_GYRO_SD, N_CONSTS,
-) = range(23)  # fmt: skip
+    K_REWARD_INFORMATION, K_GYRO_SD, K_JET_ERRORS, K_GYRO_AXES, K_QUANTIZATION, K_TORQUE,
+    N_CONSTS,
+) = range(27)  # fmt: skip
 
 
 @njit(cache=True)
@@ -194,6 +199,16 @@ def _score_body(consts, cond, sv, eps, score):
 
 
 @njit(cache=True)
+def _moment_about(m_origin, force, com):
+    """M_origin - R x F: the moment about the c.m. R of jets with these (N m, N, m)."""
+    out = np.empty(3)
+    out[0] = m_origin[0] - (com[1] * force[2] - com[2] * force[1])
+    out[1] = m_origin[1] - (com[2] * force[0] - com[0] * force[2])
+    out[2] = m_origin[2] - (com[0] * force[1] - com[1] * force[0])
+    return out
+
+
+@njit(cache=True)
 def _step_body(
     consts, row, table_moment, table_force, table_jets, requested, noise, free_idx, known_idx,
     known_val, chi_exp, chi_coef, t_red, theta_scale,
@@ -201,6 +216,7 @@ def _step_body(
     w_prev, lin, g_prev, q, r_aug, corr, n_rows, theta, sd, sv, status, rates_obs, eps, cond,
     reward, done, fired_out, obs, samples_out,
     info_group, sens_momentum, sens, fisher, crlb, record_samples, record_commands,
+    true_moment, true_force, gyro_matrix, torque, record_true,
 ):  # fmt: skip
     """One decision interval of one body (state arrays are this body's; scalars in 1-arrays).
 
@@ -214,6 +230,12 @@ def _step_body(
     0 inertia, 1 c.m. per parameter). ``record_samples`` (steps, K, 3) and
     ``record_commands`` (steps, 2, 3) receive the interval's gyro samples and (moment about
     the origin, force) when they are not empty.
+
+    The true plant's errors (flags in ``consts``): its jets' table ``true_moment`` /
+    ``true_force`` (A, 5, 3) drive the dynamics while the estimator gets the nominal
+    commands (``record_true`` (steps, 2, 3) receives the true ones), the constant
+    disturbance ``torque`` (3,) N m joins the jets' moment about the c.m., and the gyro
+    senses ``gyro_matrix`` (3, 3) times the rates, rounded to ``consts[K_QUANTIZATION]``.
     """
     estimate_com = consts[K_ESTIMATE_COM] > 0
     compensate = consts[K_COMPENSATE] > 0
@@ -224,13 +246,19 @@ def _step_body(
     fired = table_jets[row, allowed]
     m_origin = table_moment[row, allowed]
     force = table_force[row, allowed]
-    # Dynamics take the moment about the c.m., sum (r_i - R) x F_i = M_origin - R x F; the
-    # estimator the moment its model needs (about the c.m. if known, else about the origin).
-    moment_cm = np.empty(3)
-    moment_cm[0] = m_origin[0] - (com[1] * force[2] - com[2] * force[1])
-    moment_cm[1] = m_origin[1] - (com[2] * force[0] - com[0] * force[2])
-    moment_cm[2] = m_origin[2] - (com[0] * force[1] - com[1] * force[0])
-    moment_est = m_origin if estimate_com else moment_cm
+    jet_errors = consts[K_JET_ERRORS] > 0
+    m_true = true_moment[row, allowed] if jet_errors else m_origin
+    f_true = true_force[row, allowed] if jet_errors else force
+    # Dynamics take the moment about the c.m., sum (r_i - R) x F_i = M_origin - R x F, of the
+    # true jets plus any disturbance; the estimator the nominal moment its model needs (about
+    # the c.m. if known, else about the origin).
+    jets_cm = _moment_about(m_true, f_true, com)
+    moment_est = m_origin if estimate_com else jets_cm
+    if jet_errors and not estimate_com:
+        moment_est = _moment_about(m_origin, force, com)
+    moment_cm = jets_cm + torque if consts[K_TORQUE] > 0 else jets_cm
+    gyro_axes = consts[K_GYRO_AXES] > 0
+    quantization = consts[K_QUANTIZATION]
     n_lin = lin.shape[0]
     z, zr, g = np.empty(6 + n_lin), np.empty(r_aug.shape[0]), np.empty((n_lin, 3))
     w_next, measured, mean = np.empty(3), np.empty(3), np.zeros(3)
@@ -244,7 +272,7 @@ def _step_body(
         rates = np.empty((samples, 3))
         rows_block = np.empty((sens.shape[1], 3 * samples))
         integrate_with_sensitivities(
-            w_true, sens_momentum, inertia, inertia_inv, moment_cm, force, dt, n_substeps,
+            w_true, sens_momentum, inertia, inertia_inv, moment_cm, f_true, dt, n_substeps,
             3 if estimate_com else 0, rates, rows_block,
         )  # fmt: skip
         add_gram(rows_block, 3 * samples, fisher)
@@ -256,7 +284,13 @@ def _step_body(
             w_true[0], w_true[1], w_true[2] = w_next[0], w_next[1], w_next[2]
         peak = max(peak, np.sqrt(w_next[0] ** 2 + w_next[1] ** 2 + w_next[2] ** 2))
         for c in range(3):
-            measured[c] = w_next[c] + step_noise[k, c]
+            if gyro_axes:
+                sensed = gyro_matrix[c, 0] * w_next[0] + gyro_matrix[c, 1] * w_next[1]
+                measured[c] = sensed + gyro_matrix[c, 2] * w_next[2] + step_noise[k, c]
+            else:
+                measured[c] = w_next[c] + step_noise[k, c]
+            if quantization > 0:
+                measured[c] = quantization * np.floor(measured[c] / quantization + 0.5)
             mean[c] += measured[c] / samples
             samples_out[k, c] = measured[c]
         sample_row(
@@ -269,6 +303,8 @@ def _step_body(
         for c in range(3):
             record_commands[steps[0], 0, c] = m_origin[c]
             record_commands[steps[0], 1, c] = force[c]
+            record_true[steps[0], 0, c] = m_true[c]
+            record_true[steps[0], 1, c] = f_true[c]
     householder_fold(r_aug, block, samples)  # the interval's rows in one block update
     n_rows[0] += samples
     cond[0] = solve_body(
@@ -327,6 +363,7 @@ def _make_step_kernel(parallel: bool):
         w_prev, lin, g_prev, q, r_aug, corr, n_rows, theta, sd, sv, status, rates_obs, eps,
         cond, reward, done, fired, obs, samples,
         info_group, sens_momentum, sens, fisher, crlb, record_samples, record_commands,
+        true_moment, true_force, gyro_matrix, torque, record_true,
     ):  # fmt: skip
         for b in loop(rows.shape[0]):
             one = slice(b, b + 1)
@@ -338,7 +375,8 @@ def _make_step_kernel(parallel: bool):
                 r_aug[b], corr[b], n_rows[one], theta[b], sd[b], sv[b], status[b],
                 rates_obs[b], eps[b], cond[one], reward[one], done[b], fired[one], obs[b],
                 samples[b], info_group, sens_momentum[b], sens[b], fisher[b], crlb[b],
-                record_samples[b], record_commands[b],
+                record_samples[b], record_commands[b], true_moment[b], true_force[b],
+                gyro_matrix[b], torque[b], record_true[b],
             )  # fmt: skip
 
     return njit(cache=True, parallel=parallel)(kernel)
@@ -385,6 +423,9 @@ class EpisodeRecording:
         noise_sd: gyro noise SD, rad/s.
         n_substeps: RK4 steps per sample of the simulation.
         estimate_com: the env estimated the c.m.
+        true_moment_origin, true_force: what the true jets did over each interval (K, 3)
+            (the same as the nominal ``moment_origin`` and ``force`` without jet errors).
+        errors: the episode's true-plant errors (`errors.EpisodeErrors`), None without any.
     """
 
     measured: np.ndarray
@@ -396,6 +437,9 @@ class EpisodeRecording:
     noise_sd: float
     n_substeps: int
     estimate_com: bool
+    true_moment_origin: np.ndarray | None = None
+    true_force: np.ndarray | None = None
+    errors: EpisodeErrors | None = None
 
     @property
     def true_theta(self) -> np.ndarray:
@@ -515,6 +559,10 @@ class EpisodeBatch:
         consts[[K_INFORMATION, K_REWARD_INFORMATION, K_GYRO_SD]] = (
             params.information, reward.mode == "information", self.gyro.noise_sd
         )  # fmt: skip
+        errors = params.errors
+        consts[[K_JET_ERRORS, K_GYRO_AXES, K_QUANTIZATION, K_TORQUE]] = (
+            errors.jets, errors.gyro_axes, errors.gyro_quantization, errors.torque
+        )  # fmt: skip
         self.consts = consts
         self.inertia = np.zeros((b, 3, 3))
         self.inertia_inv = np.zeros((b, 3, 3))
@@ -552,6 +600,16 @@ class EpisodeBatch:
         self.initial_sample = np.zeros((b, 3))
         self.record_samples = np.zeros((b, kept, self.samples_per_step, 3))
         self.record_commands = np.zeros((b, kept, 2, 3))
+        self.record_true = np.zeros((b, kept, 2, 3))
+        # The true plant's errors (the jets' table is per body only when the jets err).
+        rows = self.table.n_actions if errors.jets else 0
+        self.true_moment = np.zeros((b, rows, MAX_JETS_PER_CYCLE + 1, 3))
+        self.true_force = np.zeros((b, rows, MAX_JETS_PER_CYCLE + 1, 3))
+        self.gyro_matrix = np.broadcast_to(np.eye(3), (b, 3, 3)).copy()
+        self.torque = np.zeros((b, 3))
+        self.errors: list[EpisodeErrors | None] = [None] * b
+        self._jet_positions = np.array([jet.position for jet in self.model.jets])
+        self._jet_directions = np.array([jet.direction for jet in self.model.jets])
 
     # ------------------------------------------------------------------ reset
     def draw_plant(self, rng: np.random.Generator, plant=None) -> tuple[np.ndarray, np.ndarray]:
@@ -574,7 +632,8 @@ class EpisodeBatch:
         """Start new episodes for the bodies ``index``, each drawing from its own ``rngs[i]``.
 
         Draw order per body (a seed reproduces it): the plant, then the gyro's first sample,
-        then the gyro noise of the whole episode.
+        then the gyro noise of the whole episode, then (only if any is on) the true plant's
+        errors (`errors.draw_errors`).
         """
         index = np.asarray(index, dtype=np.int64)
         plants = [None] * index.size if plants is None else list(plants)
@@ -585,6 +644,8 @@ class EpisodeBatch:
             self.inertia[b], self.com[b] = self.draw_plant(rngs[i], plants[i])
             initial[b] = gyro_noise(rngs[i], (3,), self.gyro)
             self.noise[b] = gyro_noise(rngs[i], self.noise.shape[1:], self.gyro)
+            if self.params.errors.any:
+                initial[b] = self._apply_errors(b, rngs[i], initial[b])
         self.inertia_inv[index] = np.linalg.inv(self.inertia[index])
         self.theta_true[index, :6] = inertia_to_theta(self.inertia[index])
         if self.spec.estimate_com:
@@ -612,6 +673,25 @@ class EpisodeBatch:
         self.flags[mask] = False
         zeros = np.zeros(index.size)
         return StepOutput(obs, zeros, zeros.astype(bool), zeros.astype(bool))
+
+    def _apply_errors(self, b: int, rng: np.random.Generator, initial: np.ndarray) -> np.ndarray:
+        """Draw body ``b``'s errors into its true jets, gyro and torque; its first gyro
+        sample (taken at rest, so only bias, noise and rounding) with them."""
+        errors = draw_errors(self.params.errors, rng, self._jet_directions)
+        self.errors[b] = errors
+        if self.params.errors.jets:
+            jet_moments, jet_forces = true_jet_vectors(
+                self._jet_positions, self.model.thrust, errors
+            )
+            self.true_moment[b], self.true_force[b] = self.table.true_vectors(
+                jet_moments, jet_forces
+            )
+        self.gyro_matrix[b] = errors.gyro_matrix
+        self.torque[b] = errors.torque
+        self.noise[b] += errors.gyro_bias
+        initial = initial + errors.gyro_bias
+        q = errors.quantization
+        return q * np.floor(initial / q + 0.5) if q > 0 else initial
 
     # ------------------------------------------------------------------ step
     def step(self, actions, hold: np.ndarray | None = None) -> StepOutput:
@@ -651,7 +731,8 @@ class EpisodeBatch:
             est.r_aug, est.corr, est.n_rows, self.theta_hat, self.theta_sd, self.sv,
             self.status, self.rates_obs, self.eps, self.cond, reward, self.flags, self.fired, obs,
             self.samples, self.info_group, self.sens_momentum, self.sens, self.fisher, self.crlb,
-            self.record_samples, self.record_commands,
+            self.record_samples, self.record_commands, self.true_moment, self.true_force,
+            self.gyro_matrix, self.torque, self.record_true,
         )  # fmt: skip
 
     def jets_allowed(self) -> np.ndarray:
@@ -750,6 +831,7 @@ class EpisodeBatch:
             [self.initial_sample[b][None], self.record_samples[b, :steps].reshape(-1, 3)]
         )
         commands = np.repeat(self.record_commands[b, :steps], k, axis=0)  # per sample
+        true = np.repeat(self.record_true[b, :steps], k, axis=0)
         return EpisodeRecording(
             measured=measured,
             moment_origin=commands[:, 0].copy(),
@@ -760,4 +842,7 @@ class EpisodeBatch:
             noise_sd=self.gyro.noise_sd,
             n_substeps=self.params.n_substeps,
             estimate_com=self.spec.estimate_com,
+            true_moment_origin=true[:, 0].copy(),
+            true_force=true[:, 1].copy(),
+            errors=self.errors[b],
         )

@@ -84,6 +84,8 @@ class ActionTable:
         rule_dropped: the jet-select rules dropped part of the action (A,).
         fired_parts: names of the elementary commands that fire, by [action, jets allowed]
             (A, 5) tuples, for display.
+        jet_mask: which jets fire, by [action, jets allowed, jet] (A, 5, n_jets) 0/1, so that
+            a table of other jets (a true plant's, `true_vectors`) is one product away.
     """
 
     mode: str
@@ -93,6 +95,7 @@ class ActionTable:
     requested_jets: np.ndarray
     rule_dropped: np.ndarray
     fired_parts: np.ndarray
+    jet_mask: np.ndarray
 
     @property
     def n_actions(self) -> int:
@@ -104,6 +107,13 @@ class ActionTable:
             return np.asarray(actions, dtype=np.int64).reshape(-1)
         actions = np.asarray(actions, dtype=np.int64).reshape(-1, 6)
         return np.ravel_multi_index(tuple(actions.T), (3,) * 6)
+
+    def true_vectors(
+        self, jet_moments: np.ndarray, jet_forces: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(moment_origin, force) (A, 5, 3) of this table's jet sets for other jets, given
+        each jet's moment about the origin and force (n_jets, 3)."""
+        return self.jet_mask @ jet_moments, self.jet_mask @ jet_forces
 
 
 def _object_array(items: list) -> np.ndarray:
@@ -136,6 +146,9 @@ def build_action_table(mode: str, model: SaferModel) -> ActionTable:
             names.append(tuple(fired_names))
     m_origin, force, n_jets = model.jet_set_vectors(jet_sets)
     shape = (len(parts), MAX_JETS_PER_CYCLE + 1)
+    jet_mask = np.zeros((len(jet_sets), len(model.jets)))
+    for row, jets in enumerate(jet_sets):
+        jet_mask[row, sorted(set(jets))] = 1.0
     return ActionTable(
         mode=mode,
         moment_origin=m_origin.reshape(*shape, 3),
@@ -144,4 +157,5 @@ def build_action_table(mode: str, model: SaferModel) -> ActionTable:
         requested_jets=np.array(requested),
         rule_dropped=np.array([bool(d) for _, d in parts]),
         fired_parts=_object_array(names).reshape(shape),
+        jet_mask=jet_mask.reshape(*shape, len(model.jets)),
     )
