@@ -8,7 +8,24 @@ produced:
 - ``lse``: the paper's least squares (the env's own estimator; same numbers as the env's);
 - ``bias_compensated``: the errors-in-variables-corrected LSE with the gyro's noise SD
   (untrusted estimates fall back to the plain LSE, as in the env);
-- ``ml``: the output-error maximum-likelihood estimate (`massprops_env.core.ml.estimate`).
+- ``ml``: the output-error maximum-likelihood estimate (`massprops_env.core.ml.estimate`);
+
+and, for a true plant with errors the nominal model lacks (`massprops_env.core.errors`):
+
+- ``lse_bias``, ``bias_compensated_bias``: the same with a constant gyro bias estimated
+  jointly (`massprops_env.core.augmented.estimate_with_bias`);
+- ``ml_bias``: the ML estimate with a constant gyro bias and a constant disturbance torque
+  as parameters too;
+- ``lse_commands``: inertia, gyro bias and every fired command's moment at once
+  (`massprops_env.core.augmented.estimate_command_moments`; inertia-only): I's scale is
+  then the nominal thrust's assumption, but its shape and each command's I^-1 m are
+  measured.
+
+Beside eps(I) (and eps(R)) each estimator is scored on the two errors that separate the
+causes: eps(shape), the error of I / trace(I), and eps(I^-1 m), the RMS relative error of
+the angular acceleration I^-1 m_c of every command the episode fired, against the true
+plant's (true jets, true c.m.); the estimate's is its inertia with the nominal moments
+(about its c.m. estimate in the full env), or its own moments for ``lse_commands``.
 
 Each episode's eps is also divided by its own Cramér–Rao bound (the env's ``crlb_I`` /
 ``crlb_R`` at the episode's end), the efficiency at a glance.
@@ -22,7 +39,9 @@ from typing import Any
 
 import numpy as np
 
-ESTIMATORS = ("lse", "bias_compensated", "ml")
+BASE_ESTIMATORS = ("lse", "bias_compensated", "ml")
+"""The estimators of the idealised world (the information issue's)."""
+ESTIMATORS = (*BASE_ESTIMATORS, "lse_bias", "bias_compensated_bias", "ml_bias", "lse_commands")
 
 
 def parse_estimators(text: str) -> tuple[str, ...]:
@@ -44,43 +63,108 @@ class EstimatorEpisodes:
         eps_I, eps_R: relative errors, percent (N,) (eps_R None without the c.m.).
         converged: the estimate is what the estimator means to give (LSE: full rank;
             bias-compensated: trusted; ML: converged) (N,).
+        eps_shape: relative error of I / trace(I), percent (N,).
+        eps_Iinv_m: RMS relative error of the fired commands' I^-1 m, percent (N,); NaN
+            for an episode that fired nothing (left out of every statistic).
     """
 
     eps_I: np.ndarray
     eps_R: np.ndarray | None
     converged: np.ndarray
+    eps_shape: np.ndarray | None = None
+    eps_Iinv_m: np.ndarray | None = None
 
 
 def estimate_episodes(recordings: Sequence, names: Sequence[str]) -> dict[str, EstimatorEpisodes]:
     """Run each estimator in ``names`` on every recording (grouped by length: an episode that
     hit the rate limit is shorter)."""
+    from massprops_env.core.augmented import command_groups, shape_error
     from massprops_env.core.episodes import stack_recordings
 
     n = len(recordings)
     if n == 0:
         raise ValueError("no recorded episodes to estimate")
     estimate_com = recordings[0].estimate_com
+    if "lse_commands" in names and estimate_com:
+        raise ValueError(
+            "estimator 'lse_commands' estimates every command's moment, which absorbs the "
+            "c.m.: it has no full (c.m.-estimating) form; use it in the inertia env"
+        )
     truth = np.array([r.true_theta for r in recordings])
     out: dict[str, dict[str, np.ndarray]] = {
-        name: {"theta": np.zeros((n, 9 if estimate_com else 6)), "ok": np.zeros(n, dtype=bool)}
+        name: {
+            "theta": np.zeros((n, 9 if estimate_com else 6)),
+            "ok": np.zeros(n, dtype=bool),
+            "accel": np.full(n, np.nan),
+        }
         for name in names
     }
     lengths: dict[int, list[int]] = {}
     for i, recording in enumerate(recordings):
         lengths.setdefault(recording.measured.shape[0], []).append(i)
     for index in lengths.values():
-        data = stack_recordings([recordings[i] for i in index])
+        batch = [recordings[i] for i in index]
+        data = stack_recordings(batch)
+        groups = command_groups(data)
+        true_accel = _true_accelerations(batch, groups)
         for name in names:
-            theta, ok = _estimate(name, data, estimate_com)
+            theta, ok, moments = _estimate(name, data, estimate_com, groups)
             out[name]["theta"][index] = theta
             out[name]["ok"][index] = ok
+            out[name]["accel"][index] = _acceleration_errors(
+                theta, moments, groups, data.com, true_accel
+            )
     results = {}
     for name in names:
         theta = out[name]["theta"]
         eps_i = _relative_error(theta[:, :6], truth[:, :6])
         eps_r = _relative_error(theta[:, 6:9], truth[:, 6:9]) if estimate_com else None
-        results[name] = EstimatorEpisodes(eps_i, eps_r, out[name]["ok"])
+        results[name] = EstimatorEpisodes(
+            eps_i, eps_r, out[name]["ok"], shape_error(theta, truth), out[name]["accel"]
+        )
     return results
+
+
+def _true_accelerations(recordings: Sequence, groups) -> np.ndarray:
+    """Each command group's true angular acceleration from rest, I^-1 (M - R x F) of the
+    true jets at the true c.m. (B, C, 3) rad/s^2 (0 for padding)."""
+    from massprops_env.core.safer import moment_about_com
+
+    accel = np.zeros(groups.moment_origin.shape)
+    for b, r in enumerate(recordings):
+        true_m = r.true_moment_origin if r.true_moment_origin is not None else r.moment_origin
+        true_f = r.true_force if r.true_force is not None else r.force
+        inverse = np.linalg.inv(r.inertia)
+        for c in np.flatnonzero(groups.valid[b]):
+            fired = groups.labels[b] == c
+            # the same nominal command always fires the same true jets in an episode
+            moment = moment_about_com(true_m[fired].mean(axis=0), true_f[fired].mean(axis=0), r.com)
+            accel[b, c] = inverse @ moment
+    return accel
+
+
+def _acceleration_errors(theta, moments, groups, com, true_accel) -> np.ndarray:
+    """eps(I^-1 m) per body, percent (NaN where nothing fired): the estimate's inertia with
+    its own moments about the c.m. (``moments``) or the nominal ones about its c.m."""
+    from massprops_env.core.params import theta_to_inertia
+    from massprops_env.core.safer import moment_about_com
+
+    inertia = theta_to_inertia(theta[:, :6])
+    if moments is None:
+        centre = theta[:, 6:9] if theta.shape[1] == 9 else com
+        moments = moment_about_com(groups.moment_origin, groups.force, centre[:, None])
+    out = np.full(theta.shape[0], np.nan)
+    fired = groups.valid.any(axis=1)
+    for b in np.flatnonzero(fired):
+        valid = groups.valid[b]
+        try:
+            estimate = np.linalg.solve(inertia[b], moments[b, valid].T).T
+        except np.linalg.LinAlgError:  # a singular estimate: 100 % off, not NaN
+            out[b] = 100.0
+            continue
+        truth = true_accel[b, valid]
+        out[b] = 100.0 * np.sqrt(np.sum((estimate - truth) ** 2) / np.sum(truth**2))
+    return out
 
 
 def _relative_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -89,12 +173,34 @@ def _relative_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return relative_error(estimate, truth)
 
 
-def _estimate(name: str, data, estimate_com: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(theta (B, 6 or 9), converged (B,)) of one estimator on one batch of equal length."""
+def _estimate(name: str, data, estimate_com: bool, groups=None):
+    """(theta (B, 6 or 9), converged (B,), the command groups' moments about the c.m.
+    (B, C, 3) if the estimator estimates them, else None) of one estimator on one batch of
+    equal length."""
+    from massprops_env.core.augmented import (
+        command_groups,
+        estimate_command_moments,
+        estimate_with_bias,
+    )
     from massprops_env.core.estimator import EstimatorSpec, estimate_batch
     from massprops_env.core.information import OutputErrorModel
     from massprops_env.core.ml import estimate as ml_estimate
 
+    if name in ("lse_bias", "bias_compensated_bias"):
+        result = estimate_with_bias(data, estimate_com, compensate=name != "lse_bias")
+        return result.theta, result.ok, None
+    if name == "lse_commands":
+        # a body that fired nothing has no command to estimate: the LSE's answer, not ok
+        groups = command_groups(data) if groups is None else groups
+        theta, ok, _ = _estimate("lse", data, estimate_com)
+        ok = np.zeros(data.batch, dtype=bool)
+        moments = np.zeros(groups.moment_origin.shape)
+        fired = np.flatnonzero(groups.valid.any(axis=1))
+        if fired.size:
+            result = estimate_command_moments(data.subset(fired), estimate_bias=True)
+            n = result.moments.shape[1]
+            theta[fired], ok[fired], moments[fired, :n] = result.theta, result.ok, result.moments
+        return theta, ok, moments
     if name in ("lse", "bias_compensated"):
         compensate = name == "bias_compensated"
         spec = EstimatorSpec(
@@ -105,8 +211,11 @@ def _estimate(name: str, data, estimate_com: bool) -> tuple[np.ndarray, np.ndarr
         moment = data.estimator_moment(estimate_com)
         result = estimate_batch(spec, data.dt, data.measured, moment, data.force)
         ok = result.compensated if compensate else ~result.rank_deficient
-        return result.theta, ok
-    model = OutputErrorModel(estimate_com=estimate_com)
+        return result.theta, ok, None
+    augmented = name == "ml_bias"
+    model = OutputErrorModel(
+        estimate_com=estimate_com, estimate_torque=augmented, estimate_bias=augmented
+    )
     moved = np.any(data.force != 0.0, axis=(1, 2))  # the c.m. needs a net jet force
     theta = np.zeros((data.batch, model.n_params))
     converged = np.zeros(data.batch, dtype=bool)
@@ -116,8 +225,9 @@ def _estimate(name: str, data, estimate_com: bool) -> tuple[np.ndarray, np.ndarr
         theta[fit], converged[fit] = result.theta, result.converged
     if not fit.all():  # no information on the c.m.: the LSE's answer, not converged
         rest = np.flatnonzero(~fit)
-        theta[rest] = _estimate("lse", data.subset(rest), estimate_com)[0]
-    return theta, converged
+        k = 9 if estimate_com else 6
+        theta[rest, :k] = _estimate("lse", data.subset(rest), estimate_com)[0]
+    return theta[:, : 9 if estimate_com else 6], converged, None
 
 
 def _rms(values: np.ndarray) -> float | None:

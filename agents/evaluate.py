@@ -41,7 +41,7 @@ from agents.rollout import (
     rollout,
 )
 from massprops_env.arguments import check_output_file, parse_env_kwarg
-from massprops_env.config import ENV_DEFAULTS, INERTIA_ENV_ID, EnvConfig
+from massprops_env.config import ENV_DEFAULTS, ERROR_FIELDS, INERTIA_ENV_ID, EnvConfig
 
 SCRIPTED = ("single", "triple", "thrusting")
 SIMPLE = ("random", "coast")
@@ -282,9 +282,12 @@ policy trained with other values is evaluated on the same episodes."""
 
 
 def _episodes_of(kwargs: dict[str, Any]) -> EnvConfig:
-    """The env config with the `NEUTRAL_FIELDS` at their defaults."""
+    """The env config with the `NEUTRAL_FIELDS` and the true plant's errors (`ERROR_FIELDS`:
+    a policy may be flown in another world than it was trained in, which is what the
+    robustness evaluation does) at their defaults."""
     config = EnvConfig(**_tupled(kwargs))
-    return dataclasses.replace(config, **{f: getattr(EnvConfig(), f) for f in NEUTRAL_FIELDS})
+    reset = NEUTRAL_FIELDS + ERROR_FIELDS
+    return dataclasses.replace(config, **{f: getattr(EnvConfig(), f) for f in reset})
 
 
 def _tupled(kwargs: dict[str, Any]) -> dict[str, Any]:

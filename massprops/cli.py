@@ -20,6 +20,10 @@ SUBCOMMANDS = {
     "train": ("agents.train", "train a PPO excitation policy from a YAML config"),
     "evaluate": ("agents.evaluate", "compare policies on the same held-out plants and noise"),
     "sweep": ("agents.sweep", "training points x seeds on Ray Tune, from a sweep YAML"),
+    "robustness": (
+        "agents.robustness",
+        "policies x estimators under each jet, gyro and environment error",
+    ),
 }
 
 

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from agents.estimators import ESTIMATORS, parse_estimators
+from agents.estimators import ESTIMATORS, estimate_episodes, parse_estimators
 from agents.evaluate import evaluate_policies, main, summarize
 from massprops_env.config import ENV_DEFAULTS, FULL_ENV_ID, INERTIA_ENV_ID
 
@@ -107,3 +107,44 @@ def test_bad_estimator_on_the_command_line_is_an_argparse_error(capsys):
         main(["single", "--estimators", "lsq"])
     assert exit_info.value.code == 2
     assert "unknown estimator 'lsq'" in capsys.readouterr().err
+
+
+# ------------------------------------------------- estimators that expect the real errors
+def _recorded(policy: str, count: int = 3, **errors):
+    """Noise-free recorded episodes of ``policy`` in a world with ``errors``."""
+    from agents.rollout import CoastPolicy, ScriptedPolicy, rollout
+    from massprops_env.vector_env import SaferVectorEnv
+
+    env = SaferVectorEnv(num_envs=count, record_episode=True, gyro_noise_deg_s=0.0, **errors)
+    actor = CoastPolicy() if policy == "coast" else ScriptedPolicy(policy)
+    return rollout(actor, env, seed=100000).recordings
+
+
+def test_augmented_estimators_recover_an_injected_bias_and_torque_noise_free():
+    """The env draws a gyro bias and Table 6's torques; from the recorded gyro data and the
+    nominal jets the ML with bias and torque recovers the plant, and the LSE with a bias
+    recovers it where only the bias is on, while the plain estimators are biased."""
+    both = _recorded("triple", gyro_bias_range_deg_s=0.05, aero_torque_nm=7e-4)
+    out = estimate_episodes(both, ("ml", "ml_bias"))
+    assert np.all(out["ml_bias"].eps_I < 1e-4) and out["ml_bias"].converged.all()
+    assert np.all(out["ml"].eps_I > 100 * out["ml_bias"].eps_I)
+    bias_only = _recorded("triple", gyro_bias_range_deg_s=0.05)
+    out = estimate_episodes(bias_only, ("lse", "lse_bias", "bias_compensated_bias"))
+    assert np.all(out["lse_bias"].eps_I < 1e-3)
+    assert np.all(out["lse"].eps_I > 30 * out["lse_bias"].eps_I)
+
+
+def test_the_command_estimator_sees_through_jet_errors_noise_free():
+    recordings = _recorded("triple", thrust_error=0.05, jet_misalignment_deg=1.0)
+    out = estimate_episodes(recordings, ("lse", "lse_commands"))
+    commands, lse = out["lse_commands"], out["lse"]
+    assert np.all(commands.eps_shape < 1e-2) and np.all(commands.eps_Iinv_m < 1e-2)
+    assert np.all(lse.eps_Iinv_m > 0.3) and np.all(lse.eps_shape > 10 * commands.eps_shape)
+
+
+def test_scores_of_an_episode_that_fired_nothing_are_defined():
+    out = estimate_episodes(_recorded("coast", count=1), ("lse", "lse_commands"))
+    for result in out.values():
+        assert result.eps_shape[0] == 100.0 and result.eps_I[0] == 100.0
+        assert np.isnan(result.eps_Iinv_m[0])  # no command: left out of every statistic
+    assert not out["lse_commands"].converged[0]
