@@ -15,8 +15,8 @@ linear in theta (and in R in the full model, column -[int F dt x]); to first ord
 bias terms are B_k b with B_k = -I + [(I W_k) x] - [W_k x] I, W_k = int_0^t_k w_m dt, formed
 at the previous estimate's I. Each pass solves [theta, (R,) b] on the rates corrected so far
 (the commands held over each interval exactly, the gyroscopic integral by the trapezoid),
-adds its b, and reruns the paper's LSE (optionally bias-compensated for the gyro noise) on
-w_m - b_hat, whose inertia forms the next pass's B_k. The noise enters this regressor
+adds its b and forms the next pass's B_k at its own inertia; the paper's LSE (optionally
+bias-compensated for the gyro noise) then runs on w_m - b_hat. The noise enters this regressor
 linearly (and the gyroscopic term's noise bias vanishes: E[n x I n] = 0 for isotropic
 noise), so b_hat is nearly unbiased; the mass properties are the paper's estimator's on the
 corrected data.
@@ -146,9 +146,11 @@ class BiasEstimate:
 
 def _residual_bias(dt, rates, moment, force, estimate_com, inertia):
     """One momentum-equation solve per body (see the module docstring): the residual bias
-    (B, 3) rad/s of ``rates``, its columns formed at ``inertia`` (B, 3, 3) (the previous
-    estimate's), and whether the regressor had full rank (B,)."""
+    (B, 3) rad/s of ``rates`` (its columns formed at ``inertia`` (B, 3, 3), the previous
+    estimate's), the solve's own inertia theta (B, 6) and whether the regressor had full
+    rank (B,)."""
     batch, k = rates.shape[0], rates.shape[1] - 1
+    theta = np.zeros((batch, 6))
     held_moment = np.cumsum(moment * dt, axis=1)  # int M dt at t_1..t_K: the commands held
     held_force = np.cumsum(force * dt, axis=1)
     bias = np.zeros((batch, 3))
@@ -166,12 +168,12 @@ def _residual_bias(dt, rates, moment, force, estimate_com, inertia):
         columns.append(-ib + _skew(w_int @ ib) - _skew(w_int) @ ib)
         a = np.concatenate(columns, axis=2).reshape(3 * k, -1)
         x, full[b] = _scaled_lstsq(a, held_moment[b].reshape(-1))
-        bias[b] = x[-3:]
-    return bias, full
+        bias[b], theta[b] = x[-3:], x[:6]
+    return bias, theta, full
 
 
 def estimate_with_bias(
-    data: GyroData, estimate_com: bool, compensate: bool = False, iterations: int = 3
+    data: GyroData, estimate_com: bool, compensate: bool = False, iterations: int = 2
 ) -> BiasEstimate:
     """Mass properties with a constant gyro bias: the bias by the momentum equation from rest,
     then the paper's LSE (or the bias-compensated LSE) on the corrected rates.
@@ -190,18 +192,18 @@ def estimate_with_bias(
     moment = data.estimator_moment(spec.estimate_com)
     bias = np.zeros((data.batch, 3))
     ok = np.ones(data.batch, bool)
-    estimate = estimate_batch(spec, data.dt, data.measured, moment, data.force)
+    # The first pass's columns at the paper's LSE's inertia, the next ones at the last
+    # momentum solve's (which has the bias in it).
+    plain = EstimatorSpec(estimate_com=spec.estimate_com)
+    theta = estimate_batch(plain, data.dt, data.measured, moment, data.force).theta[:, :6]
     for _ in range(iterations):
         corrected = data.measured - bias[:, None, :]
-        inertia = theta_to_inertia(estimate.theta[:, :6])
-        residual, full = _residual_bias(
-            data.dt, corrected, moment, data.force, spec.estimate_com, inertia
+        residual, theta, full = _residual_bias(
+            data.dt, corrected, moment, data.force, spec.estimate_com, theta_to_inertia(theta)
         )
         bias = bias + residual
         ok &= full
-        estimate = estimate_batch(
-            spec, data.dt, data.measured - bias[:, None, :], moment, data.force
-        )
+    estimate = estimate_batch(spec, data.dt, data.measured - bias[:, None, :], moment, data.force)
     ok &= ~estimate.rank_deficient
     if compensate:
         ok &= estimate.compensated
