@@ -220,6 +220,36 @@ def summarize(scores, names, sources, estimators, env_id, seeds) -> dict[str, An
     return {"env_id": env_id, "seeds": [seeds[0], seeds[1]], "rows": rows}
 
 
+def load_summary(path: Path) -> dict[str, Any]:
+    """A summary saved with --json; ValueError naming the file if it is not one."""
+    try:
+        summary = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as error:
+        raise ValueError(f"--from-json {str(path)!r}: cannot read it as JSON ({error})") from None
+    ok = isinstance(summary, dict) and {"env_id", "seeds", "rows"} <= set(summary)
+    if not ok or any(not isinstance(r, dict) or set(r) != set(ROW_KEYS) for r in summary["rows"]):
+        raise ValueError(f"--from-json {str(path)!r}: not a robustness summary (see --json)")
+    return summary
+
+
+def select_pairs(summary: dict[str, Any], text: str) -> dict[str, Any]:
+    """The summary with only the rows of the ``POLICY:ESTIMATOR`` pairs named, in that order;
+    ValueError naming a pair the summary does not hold."""
+    pairs = []
+    for part in (p.strip() for p in str(text).split(",") if p.strip()):
+        policy, _, estimator = part.rpartition(":")
+        pairs.append((policy, estimator))
+    held = {(r["policy"], r["estimator"]) for r in summary["rows"]}
+    for pair in pairs:
+        if pair not in held:
+            known = ", ".join(sorted(f"{p}:{e}" for p, e in held))
+            raise ValueError(f"--pairs: no rows for {pair[0]}:{pair[1]}; known: {known}")
+    if not pairs:
+        raise ValueError(f"--pairs {text!r}: name at least one POLICY:ESTIMATOR")
+    rows = [r for pair in pairs for r in summary["rows"] if (r["policy"], r["estimator"]) == pair]
+    return {**summary, "rows": rows}
+
+
 def _factor(row: dict[str, Any], score: str) -> float | None:
     value, clean = row[f"{score}_median"], row[f"clean_{score}_median"]
     if value is None or clean is None or clean <= 0:
@@ -382,6 +412,17 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help="held-out plants, noise and error seeds (default: %(default)s)",
     )
     parser.add_argument("--processes", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument(
+        "--from-json",
+        type=Path,
+        metavar="PATH",
+        help="print (and write) the tables of a saved --json instead of running",
+    )
+    parser.add_argument(
+        "--pairs",
+        metavar="POLICY:ESTIMATOR,...",
+        help="print only these policy x estimator rows (default: all)",
+    )
     parser.add_argument("--json", type=Path, help="write the rows as JSON here")
     parser.add_argument("--markdown", type=Path, help="write the tables as Markdown here")
     parser.add_argument("--plot", type=Path, help="write the heat map (PNG) here")
@@ -394,15 +435,20 @@ def main(argv: list[str] | None = None, prog: str = "massprops robustness") -> i
     for path, flag in ((args.json, "--json"), (args.markdown, "--markdown"), (args.plot, "--plot")):
         check_output_file(parser, path, flag)
     try:
-        specs = parse_policy_list(",".join(args.policies)) or list(DEFAULT_POLICIES)
-        seeds = parse_seeds(args.seeds)
-        sources = parse_sources(args.sources)
-        estimators = parse_estimators(args.estimators)
-        if args.processes < 1:
-            raise ValueError(f"--processes {args.processes}: must be at least 1")
-        trained = next((c for c in map(run_env_config, specs) if c is not None), None)
-        env_id = args.env_id or (trained[0] if trained else INERTIA_ENV_ID)
-        summary = run_robustness(specs, env_id, sources, estimators, seeds, args.processes)
+        if args.from_json is not None:
+            summary = load_summary(args.from_json)
+        else:
+            specs = parse_policy_list(",".join(args.policies)) or list(DEFAULT_POLICIES)
+            seeds = parse_seeds(args.seeds)
+            sources = parse_sources(args.sources)
+            estimators = parse_estimators(args.estimators)
+            if args.processes < 1:
+                raise ValueError(f"--processes {args.processes}: must be at least 1")
+            trained = next((c for c in map(run_env_config, specs) if c is not None), None)
+            env_id = args.env_id or (trained[0] if trained else INERTIA_ENV_ID)
+            summary = run_robustness(specs, env_id, sources, estimators, seeds, args.processes)
+        if args.pairs is not None:
+            summary = select_pairs(summary, args.pairs)
     except ValueError as error:
         parser.error(str(error))
     print(format_tables(summary))

@@ -44,6 +44,15 @@ MassProps/SaferInertia-v0:
     log10_cond_cap: 8.0
     error_floor_percent: 0.001
     error_cap_percent: 100.0
+    thrust_error: 0.0
+    jet_misalignment_deg: 0.0
+    gyro_bias_range_deg_s: 0.0
+    gyro_scale_error: 0.0
+    gyro_misalignment_deg: 0.0
+    gyro_quantization_deg_s: 0.0
+    gravity_gradient_torque_nm: 0.0
+    aero_torque_nm: 0.0
+    solar_torque_nm: 0.0
 MassProps/SaferMassProps-v0:
   policy: MlpPolicy
   n_envs: 16
@@ -89,3 +98,12 @@ MassProps/SaferMassProps-v0:
     log10_cond_cap: 8.0
     error_floor_percent: 0.001
     error_cap_percent: 100.0
+    thrust_error: 0.0
+    jet_misalignment_deg: 0.0
+    gyro_bias_range_deg_s: 0.0
+    gyro_scale_error: 0.0
+    gyro_misalignment_deg: 0.0
+    gyro_quantization_deg_s: 0.0
+    gravity_gradient_torque_nm: 0.0
+    aero_torque_nm: 0.0
+    solar_torque_nm: 0.0

@@ -36,7 +36,8 @@ def _floor_loop(
     w_true, inertia, inertia_inv, com, theta_true, steps, jet_seconds, peak_rate, score,
     w_prev, lin, g_prev, q, r_aug, corr, n_rows, theta, sd, sv, status, rates_obs, eps,
     cond, reward, done, fired, obs, samples, info_group, sens_momentum, sens, fisher, crlb,
-    record_samples, record_commands, w_start,
+    record_samples, record_commands, true_moment, true_force, gyro_matrix, torque, record_true,
+    w_start,
 ):  # fmt: skip
     """Step body 0 of B = 1 state arrays through ``rows.size`` intervals, one thread.
 
@@ -55,7 +56,8 @@ def _floor_loop(
             r_aug[0], corr[0], n_rows[0:1], theta[0], sd[0], sv[0], status[0],
             rates_obs[0], eps[0], cond[0:1], reward[0:1], done[0], fired[0:1], obs[0],
             samples[0], info_group, sens_momentum[0], sens[0], fisher[0], crlb[0],
-            record_samples[0], record_commands[0],
+            record_samples[0], record_commands[0], true_moment[0], true_force[0],
+            gyro_matrix[0], torque[0], record_true[0],
         )  # fmt: skip
         if done[0, 0] or done[0, 1]:
             completed += 1

@@ -110,6 +110,18 @@ def test_cli_writes_json_markdown_and_heat_map(tmp_path, capsys):
     main(["triple", "--seeds", "100000:3", "--sources", "gyro_quantization",
           "--estimators", "lse,lse_bias", "--json", str(tmp_path / "again.json")])  # fmt: skip
     assert json.loads((tmp_path / "again.json").read_text()) == data
+    # a saved summary re-rendered, a few pairs only
+    capsys.readouterr()
+    assert main(["--from-json", str(out), "--pairs", "triple:lse_bias"]) == 0
+    printed = capsys.readouterr().out
+    assert "lse_bias" in printed and "triple  lse  " not in printed
+    with pytest.raises(SystemExit):
+        main(["--from-json", str(out), "--pairs", "triple:ml"])
+    assert "no rows for triple:ml" in capsys.readouterr().err
+    (tmp_path / "bad.json").write_text('{"rows": []}')
+    with pytest.raises(SystemExit):
+        main(["--from-json", str(tmp_path / "bad.json")])
+    assert "not a robustness summary" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
