@@ -106,13 +106,14 @@ def estimate_episodes(recordings: Sequence, names: Sequence[str]) -> dict[str, E
         batch = [recordings[i] for i in index]
         data = stack_recordings(batch)
         groups = command_groups(data)
-        true_accel = _true_accelerations(batch, groups)
+        true_inertia = np.array([r.inertia for r in batch])
+        true_moments = _true_moments(batch, groups)
         for name in names:
             theta, ok, moments = _estimate(name, data, estimate_com, groups)
             out[name]["theta"][index] = theta
             out[name]["ok"][index] = ok
             out[name]["accel"][index] = _acceleration_errors(
-                theta, moments, groups, data.com, true_accel
+                theta, moments, groups, data.com, true_inertia, true_moments
             )
     results = {}
     for name in names:
@@ -125,27 +126,29 @@ def estimate_episodes(recordings: Sequence, names: Sequence[str]) -> dict[str, E
     return results
 
 
-def _true_accelerations(recordings: Sequence, groups) -> np.ndarray:
-    """Each command group's true angular acceleration from rest, I^-1 (M - R x F) of the
-    true jets at the true c.m. (B, C, 3) rad/s^2 (0 for padding)."""
+def _true_moments(recordings: Sequence, groups) -> np.ndarray:
+    """Each command group's true moment about the true c.m., M - R x F of the true jets
+    (B, C, 3) N m (0 for padding)."""
     from massprops_env.core.safer import moment_about_com
 
-    accel = np.zeros(groups.moment_origin.shape)
+    moments = np.zeros(groups.moment_origin.shape)
     for b, r in enumerate(recordings):
         true_m = r.true_moment_origin if r.true_moment_origin is not None else r.moment_origin
         true_f = r.true_force if r.true_force is not None else r.force
-        inverse = np.linalg.inv(r.inertia)
         for c in np.flatnonzero(groups.valid[b]):
             fired = groups.labels[b] == c
             # the same nominal command always fires the same true jets in an episode
-            moment = moment_about_com(true_m[fired].mean(axis=0), true_f[fired].mean(axis=0), r.com)
-            accel[b, c] = inverse @ moment
-    return accel
+            moments[b, c] = moment_about_com(
+                true_m[fired].mean(axis=0), true_f[fired].mean(axis=0), r.com
+            )
+    return moments
 
 
-def _acceleration_errors(theta, moments, groups, com, true_accel) -> np.ndarray:
-    """eps(I^-1 m) per body, percent (NaN where nothing fired): the estimate's inertia with
-    its own moments about the c.m. (``moments``) or the nominal ones about its c.m."""
+def _acceleration_errors(theta, moments, groups, com, true_inertia, true_moments) -> np.ndarray:
+    """eps(I^-1 m) per body (`core.augmented.acceleration_error`), percent: the estimate's
+    inertia with its own moments about the c.m. (``moments``) or the nominal ones about its
+    c.m.; NaN where nothing fired, 100 % for a singular estimate."""
+    from massprops_env.core.augmented import acceleration_error
     from massprops_env.core.params import theta_to_inertia
     from massprops_env.core.safer import moment_about_com
 
@@ -155,15 +158,14 @@ def _acceleration_errors(theta, moments, groups, com, true_accel) -> np.ndarray:
         moments = moment_about_com(groups.moment_origin, groups.force, centre[:, None])
     out = np.full(theta.shape[0], np.nan)
     fired = groups.valid.any(axis=1)
-    for b in np.flatnonzero(fired):
-        valid = groups.valid[b]
-        try:
-            estimate = np.linalg.solve(inertia[b], moments[b, valid].T).T
-        except np.linalg.LinAlgError:  # a singular estimate: 100 % off, not NaN
-            out[b] = 100.0
-            continue
-        truth = true_accel[b, valid]
-        out[b] = 100.0 * np.sqrt(np.sum((estimate - truth) ** 2) / np.sum(truth**2))
+    singular = fired & (np.linalg.matrix_rank(inertia) < 3)
+    out[singular] = 100.0
+    scored = np.flatnonzero(fired & ~singular)
+    if scored.size:
+        out[scored] = acceleration_error(
+            inertia[scored], moments[scored], true_inertia[scored], true_moments[scored],
+            groups.valid[scored],
+        )  # fmt: skip
     return out
 
 

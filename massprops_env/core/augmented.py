@@ -156,8 +156,7 @@ def _residual_bias(dt, rates, moment, force, estimate_com, inertia):
     bias = np.zeros((batch, 3))
     full = np.zeros(batch, bool)
     for b in range(batch):
-        momentum = angular_momentum(rates[b, :, None, :], _INERTIA_BASIS)  # (K+1, 6, 3)
-        gyroscopic = _cumulative_trapezoid(np.cross(rates[b, :, None, :], momentum), dt)
+        momentum, gyroscopic = _momentum_terms(dt, rates[b])
         columns = [np.swapaxes(momentum[1:] + gyroscopic, 1, 2)]  # I w_k + int w x I w dt
         if estimate_com:  # - R x int F dt on the right: the column -[int F dt x]
             columns.append(-_skew(held_force[b]))
@@ -312,6 +311,14 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return out
 
 
+def _momentum_terms(dt: float, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The momentum equation's parts, linear in theta, of one body's rates (K+1, 3):
+    d(I w_k)/dtheta (K+1, 6, 3) at every sample and d(int_0^t_k w x I w dt)/dtheta (K, 6, 3)
+    by the trapezoid."""
+    momentum = angular_momentum(rates[:, None, :], _INERTIA_BASIS)
+    return momentum, _cumulative_trapezoid(np.cross(rates[:, None, :], momentum), dt)
+
+
 def _momentum_rows(dt: float, rates: np.ndarray, labels: np.ndarray, n_groups: int):
     """The momentum equation's columns for one body (3K rows: sample k's x, y, z).
 
@@ -320,8 +327,7 @@ def _momentum_rows(dt: float, rates: np.ndarray, labels: np.ndarray, n_groups: i
     W = int_0^t_k w dt (K, 3).
     """
     k = labels.size
-    momentum = angular_momentum(rates[:, None, :], _INERTIA_BASIS)  # (K+1, 6, 3): d(I w)/dtheta
-    gyroscopic = _cumulative_trapezoid(np.cross(rates[:, None, :], momentum), dt)
+    momentum, gyroscopic = _momentum_terms(dt, rates)
     a_theta = np.swapaxes(momentum[1:] - momentum[0] + gyroscopic, 1, 2).reshape(3 * k, 6)
     held = np.cumsum(dt * (labels[:, None] == np.arange(n_groups)), axis=0)  # (K, C), s
     a_m = -np.einsum("kc,ij->kicj", held, np.eye(3)).reshape(3 * k, 3 * n_groups)

@@ -32,7 +32,13 @@ import numpy as np
 from numba import njit, prange
 
 from massprops_env.core.dynamics import rk4_sample
-from massprops_env.core.errors import EpisodeErrors, ErrorSources, draw_errors, true_jet_vectors
+from massprops_env.core.errors import (
+    EpisodeErrors,
+    ErrorSources,
+    draw_errors,
+    quantize,
+    true_jet_vectors,
+)
 from massprops_env.core.estimator import (
     _CHI_COEFFS,
     _CHI_EXPONENTS,
@@ -689,9 +695,7 @@ class EpisodeBatch:
         self.gyro_matrix[b] = errors.gyro_matrix
         self.torque[b] = errors.torque
         self.noise[b] += errors.gyro_bias
-        initial = initial + errors.gyro_bias
-        q = errors.quantization
-        return q * np.floor(initial / q + 0.5) if q > 0 else initial
+        return quantize(initial + errors.gyro_bias, errors.quantization)
 
     # ------------------------------------------------------------------ step
     def step(self, actions, hold: np.ndarray | None = None) -> StepOutput:
