@@ -22,6 +22,7 @@ from massprops_env.core.plants import PLANT_CHOICES
 from massprops_env.core.reward import REWARD_MODES
 
 if TYPE_CHECKING:
+    from massprops_env.core.calibration import Priors
     from massprops_env.core.episodes import EpisodeParams
     from massprops_env.core.errors import ErrorSources
 
@@ -114,10 +115,19 @@ class EnvConfig:
         com_offset_m: c.m. is Table 2's plus U(-offset, offset) per axis, m.
         estimator: "lse" (the paper's) or "bias_compensated".
         observe_estimator: add log10 cond, the normalized estimate and its SDs to the observation.
-        reward_mode: "lse" (the onboard estimator's progress) or "information" (the decrease of
-            log10 of the Cramér–Rao bound of the data so far on the true plant).
+        reward_mode: "lse" (the onboard estimator's progress), "information" (the decrease of
+            log10 of the Cramér–Rao bound of the data so far on the true plant) or
+            "posterior" (the decrease of log10 of its posterior bound under ``priors``).
         track_information: report the Cramér–Rao bounds (``info["crlb_I"]``, ``"crlb_R"``)
-            every step (always on with the "information" reward).
+            every step (always on with the "information" and "posterior" rewards); with
+            priors in play also the posterior bounds (``info["posterior_I"]``, ...).
+        priors: what the flight computer assumes about the calibration (its priors, Gaussian
+            with the SDs of `massprops_env.core.calibration.Priors.from_sources`): None (the
+            world's own error bounds, those of the error fields below, when any is on; none in
+            the clean world), an error preset's name (``configs/env/<name>.yaml``'s error
+            fields, e.g. "flight"), or explicit bounds: a mapping of error fields
+            (`ERROR_FIELDS`, in their units; the ones left out are 0). A zero bound means
+            known exactly; priors are in play when some bound with a prior is nonzero.
         record_episode: put the episode's gyro samples and commands into its last step's
             info (``info["recording"]``), for running any estimator on them afterwards.
         gyro_noise_deg_s: gyro white noise SD per axis, deg/s.
@@ -166,6 +176,7 @@ class EnvConfig:
     observe_estimator: bool = False
     reward_mode: str = "lse"
     track_information: bool = False
+    priors: str | dict[str, float] | None = None
     record_episode: bool = False
     gyro_noise_deg_s: float = 0.1
     gyro_bias_deg_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -239,6 +250,13 @@ class EnvConfig:
             "episode_duration", self.episode_duration,
             f"must be a whole number of decision intervals ({self.decision_interval:g} s)",
         )  # fmt: skip
+        object.__setattr__(self, "priors", _checked_priors(self.priors))
+        _require(
+            self.reward_mode != "posterior" or self.calibration_priors() is not None,
+            "reward_mode", self.reward_mode,
+            f"needs priors on the calibration, and priors={self.priors!r} puts none in play "
+            "in this world (give priors a preset name such as 'flight', or nonzero bounds)",
+        )  # fmt: skip
 
     @property
     def samples_per_step(self) -> int:
@@ -274,7 +292,21 @@ class EnvConfig:
     @property
     def information_tracked(self) -> bool:
         """The Fisher information is tracked (asked for, or needed by the reward)."""
-        return self.track_information or self.reward_mode == "information"
+        return self.track_information or self.reward_mode in ("information", "posterior")
+
+    def calibration_priors(self) -> Priors | None:
+        """The core's `calibration.Priors` of ``priors`` (module docstring), or None when no
+        prior is in play (every bound with a prior zero)."""
+        from massprops_env.core.calibration import Priors
+
+        if self.priors is None:
+            sources = self.error_sources()
+        elif isinstance(self.priors, str):
+            sources = EnvConfig(**error_preset(self.priors)).error_sources()
+        else:
+            sources = EnvConfig(**dict(self.priors)).error_sources()
+        priors = Priors.from_sources(sources)
+        return priors if priors.any else None
 
     def episode_params(self) -> EpisodeParams:
         """The core's parameters of these episodes, in SI units (degrees converted here).
@@ -314,6 +346,7 @@ class EnvConfig:
             n_substeps=self.n_substeps,
             observe_estimator=self.observe_estimator,
             information=self.information_tracked,
+            priors=self.calibration_priors(),
             record=self.record_episode,
             reward=RewardParams(
                 mode=self.reward_mode,
@@ -332,6 +365,8 @@ class EnvConfig:
         """The config as plain env kwargs (YAML- and JSON-friendly)."""
         out = asdict(self)
         out["gyro_bias_deg_s"] = list(self.gyro_bias_deg_s)
+        if isinstance(self.priors, tuple):
+            out["priors"] = dict(self.priors)
         return out
 
     @classmethod
@@ -342,6 +377,41 @@ class EnvConfig:
         if isinstance(merged.get("gyro_bias_deg_s"), list):
             merged["gyro_bias_deg_s"] = tuple(merged["gyro_bias_deg_s"])
         return cls(**merged)
+
+
+def _checked_priors(value: Any) -> str | tuple[tuple[str, float], ...] | None:
+    """``priors`` as stored: None, a known preset name, or explicit bounds as (error field,
+    value) pairs in `ERROR_FIELDS` order (from a mapping or such pairs); ValueError naming an
+    unknown preset or field, or a bound that is negative, not finite or out of its range."""
+    if value is None:
+        return None
+    if isinstance(value, str):
+        if value not in ERROR_PRESETS:
+            close = difflib.get_close_matches(value, ERROR_PRESETS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(
+                f"priors={value!r}: unknown error preset{hint}; known: {', '.join(ERROR_PRESETS)}"
+            )
+        return value
+    try:
+        bounds = dict(value)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"priors={value!r}: must be None, an error preset's name or a mapping of error "
+            "fields to bounds"
+        ) from None
+    check_keys(bounds, set(ERROR_FIELDS), "error field in priors")
+    for name, bound in bounds.items():
+        ok = isinstance(bound, (int, float)) and not isinstance(bound, bool)
+        _require(
+            ok and math.isfinite(bound) and bound >= 0, f"priors[{name!r}]", bound,
+            "must be a non-negative finite bound",
+        )  # fmt: skip
+        if name in _FRACTIONS:
+            _require(bound < 1, f"priors[{name!r}]", bound, "must be below 1")
+        if name in _ANGLES_DEG:
+            _require(bound <= 90, f"priors[{name!r}]", bound, "must be at most 90")
+    return tuple((name, float(bounds[name])) for name in ERROR_FIELDS if name in bounds)
 
 
 def check_field_types(obj: Any, int_minimum: int = 0) -> None:

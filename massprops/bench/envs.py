@@ -174,6 +174,41 @@ def bench_information_cost(sizes: Sizes, seed: int) -> dict[str, Any]:
     }
 
 
+POSTERIOR_ENVS = 256
+"""The posterior's cost is measured on this many envs (as the information's)."""
+
+
+def bench_posterior_cost(sizes: Sizes, seed: int) -> dict[str, Any]:
+    """The cost of following the posterior bounds: env-steps/s of the `POSTERIOR_ENVS`-env
+    vector env in the flight world (``configs/env/flight.yaml``) with the information
+    tracked, with the world's priors in play (the posterior terms: the calibration's
+    response columns, their sums and the four bounds every step) and without them
+    (``priors="paper"``: the Cramér–Rao bounds only), and the plain default env; measured
+    alternately in the same run, random actions (so every command fires within the
+    episode)."""
+    from massprops_env.config import error_preset
+
+    n, steps = POSTERIOR_ENVS, sizes.vector_steps[POSTERIOR_ENVS]
+    flight = {**error_preset("flight"), "track_information": True}
+    runs: dict[str, list[float]] = {"plain": [], "without": [], "with": []}
+    kwargs = {"plain": {}, "without": {**flight, "priors": "paper"}, "with": flight}
+    for _ in range(sizes.repeats):  # alternate, so that a disturbance hits all alike
+        small = Sizes(**{**vars(sizes), "repeats": 1})
+        for key, extra in kwargs.items():
+            runs[key].append(bench_vector(n, steps, small, seed, False, **extra)["env_steps_per_s"])
+    best = {key: max(rates) for key, rates in runs.items()}
+    return {
+        "ratio": best["without"] / best["with"],
+        "ratio_to_plain": best["plain"] / best["with"],
+        "with_env_steps_per_s": best["with"],
+        "without_env_steps_per_s": best["without"],
+        "plain_env_steps_per_s": best["plain"],
+        "repeats_with": runs["with"],
+        "repeats_without": runs["without"],
+        "repeats_plain": runs["plain"],
+    }
+
+
 def bench_vector_serial(n: int, steps: int, sizes: Sizes, seed: int) -> float:
     """Env-steps/s at ``n`` envs with the engine forced onto its serial (one-thread) kernel."""
     saved = episodes.PARALLEL_MIN_BATCH

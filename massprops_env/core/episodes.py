@@ -63,7 +63,14 @@ from numba import get_num_threads, njit, prange
 from numba.core import types
 from numba.experimental import structref
 
-from massprops_env.core.dynamics import matrix_entries, rk4_rates
+from massprops_env.core.calibration import Priors, jet_geometry
+from massprops_env.core.dynamics import (
+    Held,
+    Integration,
+    matrix_entries,
+    rk4_rates,
+    rk4_sensitivity_samples,
+)
 from massprops_env.core.errors import (
     EpisodeErrors,
     ErrorSources,
@@ -86,6 +93,7 @@ from massprops_env.core.estimator import (
 )
 from massprops_env.core.gyro import gyro_noise
 from massprops_env.core.information import (
+    POSTERIOR_FIGURES,
     GyroData,
     add_gram,
     integrate_with_sensitivities,
@@ -95,6 +103,21 @@ from massprops_env.core.jet_select import ACTION_MODES, AXES, build_action_table
 from massprops_env.core.params import MassProperties, inertia_to_theta
 from massprops_env.core.plants import PLANT_CHOICES, PlantDistribution
 from massprops_env.core.reward import RewardParams, check
+from massprops_env.core.running_posterior import (
+    BodyPosterior,
+    PosteriorWork,
+    PriorSettings,
+    ResponseUnits,
+    UnitTables,
+    interval_posterior,
+    new_posterior_work,
+    open_units,
+    posterior_figures,
+    response_units,
+    restart_posterior,
+    unit_factors,
+    unit_ranks,
+)
 from massprops_env.core.safer import MAX_JETS_PER_CYCLE, ROTATION_AXES, SaferModel
 
 _WHOLE = 1e-9
@@ -120,6 +143,10 @@ class EpisodeParams:
         observe_estimator: the observation carries the estimator's state.
         information: track the Fisher information of the data so far on the true plant, and
             its Cramér–Rao bounds (required by the "information" reward).
+        priors: the flight computer's priors on the calibration (`calibration.Priors`), or
+            None. With the information tracked and some prior nonzero, the step also follows
+            the posterior (Van Trees) bounds of the data so far (`running_posterior`;
+            required by the "posterior" reward).
         record: keep every gyro sample and command of the episode (`EpisodeBatch.recording`).
         reward: the reward's weights and caps.
         errors: the true plant's jet, gyro and environment errors, drawn per episode (none
@@ -140,6 +167,7 @@ class EpisodeParams:
     n_substeps: int = 1
     observe_estimator: bool = False
     information: bool = False
+    priors: Priors | None = None
     record: bool = False
     reward: RewardParams = field(default_factory=RewardParams)
     errors: ErrorSources = field(default_factory=ErrorSources)
@@ -168,11 +196,27 @@ class EpisodeParams:
             "duration", self.duration, "must be a whole number of decision intervals",
         )  # fmt: skip
         check(
-            self.information or self.reward.mode != "information",
-            "information", self.information, 'must be true for the "information" reward',
+            self.information or self.reward.mode not in ("information", "posterior"),
+            "information", self.information,
+            f'must be true for the "{self.reward.mode}" reward',
+        )  # fmt: skip
+        check(
+            self.priors is None or isinstance(self.priors, Priors),
+            "priors", self.priors, "must be a calibration.Priors or None",
+        )  # fmt: skip
+        check(
+            self.posterior or self.reward.mode != "posterior",
+            "priors", self.priors,
+            'the "posterior" reward needs priors on the calibration (some nonzero SD)',
         )  # fmt: skip
         object.__setattr__(self, "samples_per_step", round(samples))
         object.__setattr__(self, "max_steps", round(steps))
+
+    @property
+    def posterior(self) -> bool:
+        """The posterior bounds are followed: the information is tracked and some prior is
+        nonzero."""
+        return self.information and self.priors is not None and self.priors.any
 
 
 RAD_TO_DEG = 180.0 / math.pi
@@ -207,6 +251,12 @@ class StepConsts(NamedTuple):
         noise_var: the noise variance the compensation assumes, rad^2/s^2.
         rank_tol, trust_threshold: the estimator's (`EstimatorSpec`).
         reward_information: the reward is on the Cramér–Rao bound ("information" mode).
+        posterior: the posterior bounds are followed (`EpisodeParams.posterior`).
+        reward_posterior: the reward is on the posterior bound ("posterior" mode).
+        prior_gyro_scale, prior_gyro_misalignment, prior_bias, prior_torque: the priors' SDs
+            of D's diagonal and off-diagonal entries, the gyro bias (rad/s) and the torque
+            (N m) (`calibration.Priors`; 0 when off).
+        prior_jet_free: free calibration parameters per fired jet (0-3).
         cond_weight, error_weight, propellant_cost, rate_limit_penalty: as in `RewardParams`.
         log_cond_cap: log10 cond(Phi) is capped here.
         log_error_floor, log_error_cap: log10 eps (and of the bound) is clipped to these.
@@ -231,6 +281,13 @@ class StepConsts(NamedTuple):
     rank_tol: float
     trust_threshold: float
     reward_information: bool
+    posterior: bool
+    reward_posterior: bool
+    prior_gyro_scale: float
+    prior_gyro_misalignment: float
+    prior_bias: float
+    prior_torque: float
+    prior_jet_free: int
     cond_weight: float
     error_weight: float
     propellant_cost: float
@@ -259,6 +316,11 @@ class StepTables(NamedTuple):
         theta_scale: each parameter's nominal group norm (P,), for the observation and the
             bounds' conditioning.
         info_group: 0 for an inertia entry, 1 for a c.m. coordinate (P,).
+        slot_set: the jet set each [action row, jets allowed] fires, -1 for coast (A, 5), and
+        set_units: the posterior's response units each jet set activates (S, U)
+            (`running_posterior.ResponseUnits`; both empty unless the posterior is followed).
+        unit_jet_count: the jets of each response unit (U,), and
+        unit_rank: the unknowns each needs (`running_posterior.UnitTables`).
     """
 
     moment_origin: np.ndarray
@@ -272,6 +334,10 @@ class StepTables(NamedTuple):
     reduction: np.ndarray
     theta_scale: np.ndarray
     info_group: np.ndarray
+    slot_set: np.ndarray
+    set_units: np.ndarray
+    unit_jet_count: np.ndarray
+    unit_rank: np.ndarray
 
 
 class BodyState(NamedTuple):
@@ -319,13 +385,49 @@ class Estimates(NamedTuple):
 
 class InformationState(NamedTuple):
     """Each body's information of the data so far (q = P if tracked, else 0): the
-    sensitivity integrator's state I S (B, 3, q), S = dw/dtheta (B, 3, q), J^T J (B, q, q)
-    and the bounds [crlb_I, crlb_R] percent (B, 2)."""
+    sensitivity integrator's state I S (B, 3, n), S = dw/dtheta (B, 3, q), J^T J (B, q, q)
+    and the bounds [crlb_I, crlb_R] percent (B, 2).
+
+    With the posterior followed (`EpisodeParams.posterior`; else every array below is
+    empty), the integrator carries n = q + 6 columns: the parameters', then the interval's
+    unit response Y and the rates' transition Phi (`running_posterior`), and per body the
+    running posterior (`running_posterior.BodyPosterior`, L slots = the torque's and one per
+    response unit, Q = q + 3 L, U units, S jet sets):
+
+    - posterior_gram (B, Q, Q), posterior_rate_cross (B, 9, Q), posterior_sens_sum (B, 3, Q),
+      posterior_rate_gram (B, 3, 3), posterior_rate_sum (B, 3), posterior_count (B,): the
+      running sums of the columns psi (`information.InformationSums`);
+    - slot_state (B, L, 3, 3), slot_unit (B, L), unit_slot (B, U), n_slots (B,): each slot's
+      response now, its unit (-1: the torque), each unit's slot (-1: not fired yet), the
+      slots in use;
+    - unit_factor (B, U, 3, 3): each unit's W (`running_posterior.unit_factors`, at the
+      true c.m.), set by the reset; set_fired (B, S): the jet sets fired so far; set_moment,
+      set_force (B, S, 3): each jet set's true moment about the true c.m. (N m) and force
+      (N), set by the reset;
+    - posterior (B, 4): `information.POSTERIOR_FIGURES`, percent (inf while singular) and
+      posterior_rank (B,): J_B's rank in the calibrated model's parameters.
+    """
 
     sens_momentum: np.ndarray
     sens: np.ndarray
     fisher: np.ndarray
     crlb: np.ndarray
+    posterior_gram: np.ndarray
+    posterior_rate_cross: np.ndarray
+    posterior_sens_sum: np.ndarray
+    posterior_rate_gram: np.ndarray
+    posterior_rate_sum: np.ndarray
+    posterior_count: np.ndarray
+    slot_state: np.ndarray
+    slot_unit: np.ndarray
+    unit_slot: np.ndarray
+    n_slots: np.ndarray
+    unit_factor: np.ndarray
+    set_fired: np.ndarray
+    set_moment: np.ndarray
+    set_force: np.ndarray
+    posterior: np.ndarray
+    posterior_rank: np.ndarray
 
 
 class TruthState(NamedTuple):
@@ -365,8 +467,9 @@ class StepWork(NamedTuple):
     """What `_step_chunk` builds once for its bodies: the estimator's settings and layout
     (from `StepConsts` and `StepTables`) and the interval's buffers: the estimator's commands
     held over each sample (K, 3), its window (K,) (all rows enter), an empty full-row output
-    (0, P+1), the rows' block (p+1, K), and the rates (K, 3) and sensitivity rows (q, 3K) of
-    the tracked information."""
+    (0, P+1), the rows' block (p+1, K), and the rates (K, 3) and sensitivity rows (n, 3K) of
+    the tracked information; the posterior's `running_posterior.PriorSettings`,
+    `running_posterior.UnitTables` and `running_posterior.PosteriorWork` (empty when off)."""
 
     rows: RowSettings
     solve: SolveSettings
@@ -378,6 +481,9 @@ class StepWork(NamedTuple):
     block: np.ndarray
     rates: np.ndarray
     rows_block: np.ndarray
+    prior: PriorSettings
+    units: UnitTables
+    posterior: PosteriorWork
 
 
 @structref.register
@@ -603,11 +709,17 @@ def _step_body(
         for c in range(3):
             moment_cm_array[c] = moment_cm[c]
             f_true_array[c] = f_true[c]
-        integrate_with_sensitivities(
-            body.w[b], information.sens_momentum[b], inertia, inertia_inv, moment_cm_array,
-            f_true_array, dt, n_substeps, 3 if estimate_com else 0, rates, rows_block,
-        )  # fmt: skip
-        add_gram(rows_block, 3 * samples, information.fisher[b])
+        if consts.posterior:
+            _posterior_interval(
+                b, tables.slot_set[row, allowed], consts, tables, body, information, truth,
+                moment_cm_array, f_true_array, work,
+            )  # fmt: skip
+        else:
+            integrate_with_sensitivities(
+                body.w[b], information.sens_momentum[b], inertia, inertia_inv, moment_cm_array,
+                f_true_array, dt, n_substeps, 3 if estimate_com else 0, rates, rows_block,
+            )  # fmt: skip
+            add_gram(rows_block, 3 * samples, information.fisher[b])
     quantization = consts.quantization
     gyro_axes = consts.gyro_axes
     inertia_t, inertia_inv_t = matrix_entries(inertia), matrix_entries(inertia_inv)
@@ -688,9 +800,19 @@ def _step_body(
             information.fisher[b], tables.theta_scale, tables.info_group, consts.gyro_sd, norms,
             information.crlb[b],
         )  # fmt: skip
-        score[b, 2] = _clipped_log_mean(consts, information.crlb[b, 0], information.crlb[b, 1])
+        if consts.posterior:
+            posterior_figures(
+                _body_posterior(information, b), theta_true[b], inertia_inv, work.units,
+                work.prior, work.posterior,
+            )  # fmt: skip
+        if consts.reward_posterior:
+            score[b, 2] = _posterior_score(consts, information.posterior[b])
+        else:
+            score[b, 2] = _clipped_log_mean(
+                consts, information.crlb[b, 0], information.crlb[b, 1]
+            )
     violated = peak > consts.rate_limit
-    if consts.reward_information:
+    if consts.reward_information or consts.reward_posterior:
         progress = consts.error_weight * (previous2 - score[b, 2])
     else:
         progress = consts.cond_weight * (previous0 - score[b, 0]) + consts.error_weight * (
@@ -708,6 +830,65 @@ def _step_body(
     _observe_body(b, consts, tables, body, estimates, out.obs[b])
 
 
+@njit(cache=True, inline="always")
+def _body_posterior(information, b):
+    """Body ``b``'s `running_posterior.BodyPosterior` (views into ``information``)."""
+    return BodyPosterior(
+        information.posterior_gram[b], information.posterior_rate_cross[b],
+        information.posterior_sens_sum[b], information.posterior_rate_gram[b],
+        information.posterior_rate_sum[b], information.posterior_count[b : b + 1],
+        information.slot_state[b], information.slot_unit[b], information.unit_slot[b],
+        information.n_slots[b : b + 1], information.unit_factor[b], information.set_fired[b],
+        information.set_moment[b], information.set_force[b], information.posterior[b],
+        information.posterior_rank[b : b + 1],
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _posterior_interval(
+    b, set_index, consts, tables, body, information, truth, moment, force, work
+):  # fmt: skip
+    """Body ``b``'s interval with the posterior followed, under the true ``moment`` about the
+    c.m. (torque included) and ``force`` (3,): the rates with the sensitivities of the
+    parameters and the interval's unit response Y and transition Phi (restarted here: Y = 0,
+    Phi = I, held as I S), in one call; the Fisher information of the parameters' columns
+    (the Cramér–Rao bounds', as without the posterior); the running posterior's sums
+    (`running_posterior.interval_posterior`), jet set ``set_index`` (-1 coast) fired."""
+    post = _body_posterior(information, b)
+    open_units(post, set_index, tables.set_units)
+    momentum = information.sens_momentum[b]
+    n_theta = information.fisher.shape[1]
+    inertia = body.inertia[b]
+    for r in range(3):
+        for c in range(3):
+            momentum[r, n_theta + c] = 0.0
+            momentum[r, n_theta + 3 + c] = inertia[r, c]
+    rows = work.rows_block
+    rk4_sensitivity_samples(
+        body.w[b], momentum, inertia, body.inertia_inv[b], Held(moment, force, np.eye(3)),
+        Integration(consts.dt, consts.n_substeps), 3 if consts.estimate_com else 0,
+        work.rates, rows, np.empty((4, 3, momentum.shape[1] + 3)),
+    )  # fmt: skip
+    add_gram(rows[:n_theta], rows.shape[1], information.fisher[b])
+    interval_posterior(
+        rows, work.rates, truth.gyro_matrix[b], n_theta, set_index, work.units, work.prior, post,
+        work.posterior,
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _posterior_score(consts, figures):
+    """Mean of log10 posterior_I, posterior_shape (and posterior_R with the c.m.), each
+    clipped to [error floor, error cap] (the "posterior" reward's e)."""
+    lo, hi = consts.log_error_floor, consts.log_error_cap
+    acc = min(max(np.log10(max(figures[0], 1e-300)), lo), hi)
+    acc += min(max(np.log10(max(figures[1], 1e-300)), lo), hi)
+    if consts.estimate_com:
+        acc += min(max(np.log10(max(figures[2], 1e-300)), lo), hi)
+        return acc / 3
+    return acc / 2
+
+
 @njit(cache=True)
 def _step_chunk(
     lo, hi, rows, consts, tables, body, estimator, estimates, information, truth, record, out
@@ -717,14 +898,26 @@ def _step_chunk(
     n_red = estimator.r_aug.shape[1]
     n_lin = estimator.lin.shape[1]
     samples = body.noise.shape[2]
-    q = information.sens.shape[2]
+    n = information.sens_momentum.shape[2]
+    posterior = consts.posterior
+    n_theta = information.fisher.shape[1]
+    n_slots = information.slot_state.shape[1]
     work = StepWork(
         RowSettings(consts.dt, consts.estimate_com, consts.compensate, consts.noise_var),
         SolveSettings(consts.compensate, consts.rank_tol, consts.trust_threshold, COND_CAP),
         RowLayout(tables.free_idx, tables.known_idx, tables.chi_exponents, tables.chi_coefficients),
         np.empty((samples, 3)), np.empty((samples, 3)), np.ones(samples, dtype=np.bool_),
         np.empty((0, 6 + n_lin)), np.empty((n_red, samples)), np.empty((samples, 3)),
-        np.empty((q, 3 * samples)),
+        np.empty((n, 3 * samples)),
+        PriorSettings(
+            consts.prior_gyro_scale, consts.prior_gyro_misalignment, consts.prior_bias,
+            consts.prior_torque, consts.prior_jet_free, consts.gyro_sd**2,
+            3 if consts.estimate_com else 0,
+        ),
+        UnitTables(tables.set_units, tables.unit_jet_count, tables.unit_rank),
+        new_posterior_work(
+            n if posterior else 0, samples, n_slots, 12 + 3 * n_slots + n_theta if posterior else 0
+        ),
     )  # fmt: skip
     for b in range(lo, hi):
         _step_body(
@@ -806,6 +999,8 @@ def _restart_body(b, initial, consts, tables, body, estimator, estimates, inform
     information.sens[b, :, :] = 0.0
     information.fisher[b, :, :] = 0.0
     information.crlb[b, :] = np.inf
+    if consts.posterior:
+        restart_posterior(_body_posterior(information, b), consts.prior_torque > 0.0)
     _observe_body(b, consts, tables, body, estimates, obs)
 
 
@@ -927,6 +1122,7 @@ def _per_body(array, batch: int) -> bool:
 def step_consts(params: EpisodeParams) -> StepConsts:
     """The kernel's typed constants of ``params``."""
     reward, spec, gyro, errors = params.reward, params.estimator, params.model.gyro, params.errors
+    priors = params.priors if params.posterior else Priors()
     return StepConsts(
         dt=gyro.dt,
         n_substeps=params.n_substeps,
@@ -943,6 +1139,13 @@ def step_consts(params: EpisodeParams) -> StepConsts:
         rank_tol=spec.rank_tol,
         trust_threshold=spec.trust_threshold,
         reward_information=reward.mode == "information",
+        posterior=params.posterior,
+        reward_posterior=reward.mode == "posterior",
+        prior_gyro_scale=priors.gyro_scale,
+        prior_gyro_misalignment=priors.gyro_misalignment,
+        prior_bias=priors.gyro_bias,
+        prior_torque=priors.torque,
+        prior_jet_free=int(priors.thrust_scale > 0) + 2 * int(priors.jet_misalignment > 0),
         cond_weight=reward.cond_weight,
         error_weight=reward.error_weight,
         propellant_cost=reward.propellant_cost,
@@ -954,6 +1157,76 @@ def step_consts(params: EpisodeParams) -> StepConsts:
         gyro_axes=errors.gyro_axes,
         quantization=errors.gyro_quantization,
         torque=errors.torque,
+    )
+
+
+POSTERIOR_INFO_KEYS = POSTERIOR_FIGURES
+"""The posterior bounds the full env's info carries with the posterior followed (percent),
+beside ``posterior_rank``."""
+POSTERIOR_INFO_KEYS_INERTIA = tuple(k for k in POSTERIOR_FIGURES if k != "posterior_R")
+"""The same in the inertia env (no c.m. estimated)."""
+
+
+def _posterior_units(params: EpisodeParams, table) -> ResponseUnits | None:
+    """The posterior's response units of the action ``table`` (none without the jets'
+    calibration: the jet sets are then tracked for posterior_Iinv_m only), or None when the
+    posterior is not followed."""
+    if not params.posterior:
+        return None
+    units = response_units(table.jet_mask)
+    if params.priors.jets:
+        return units
+    n_sets, n_jets = units.set_jets.shape
+    return ResponseUnits(
+        units.kind, units.slot_set, units.set_jets, np.zeros((n_sets, 0)), np.zeros((0, n_jets))
+    )
+
+
+def _posterior_tables(units: ResponseUnits | None, params: EpisodeParams) -> dict:
+    """`StepTables`' posterior fields of ``units`` (empty when None)."""
+    if units is None:
+        return {
+            "slot_set": np.zeros((0, 0), dtype=np.int64), "set_units": np.zeros((0, 0)),
+            "unit_jet_count": np.zeros(0, dtype=np.int64),
+            "unit_rank": np.zeros(0, dtype=np.int64),
+        }  # fmt: skip
+    return {
+        "slot_set": units.slot_set,
+        "set_units": units.set_units,
+        "unit_jet_count": units.unit_jets.sum(axis=1).astype(np.int64),
+        "unit_rank": unit_ranks(params.priors, units.unit_jets),
+    }
+
+
+def _information_state(params: EpisodeParams, b: int, units: ResponseUnits | None):
+    """The `InformationState` of B = ``b`` bodies (see its docstring for the shapes)."""
+    q = params.estimator.n_params if params.information else 0
+    on = units is not None
+    n_units = units.n_units if on else 0
+    n_sets = units.n_sets if on else 0
+    slots = n_units + int(params.priors.torque > 0) if on else 0
+    width = q + 3 * slots if on else 0
+    return InformationState(
+        sens_momentum=np.zeros((b, 3, q + 6 if on else q)),
+        sens=np.zeros((b, 3, q)),
+        fisher=np.zeros((b, q, q)),
+        crlb=np.full((b, 2), np.inf),
+        posterior_gram=np.zeros((b, width, width)),
+        posterior_rate_cross=np.zeros((b, 9 if on else 0, width)),
+        posterior_sens_sum=np.zeros((b, 3 if on else 0, width)),
+        posterior_rate_gram=np.zeros((b, 3, 3)),
+        posterior_rate_sum=np.zeros((b, 3)),
+        posterior_count=np.zeros(b),
+        slot_state=np.zeros((b, slots, 3, 3)),
+        slot_unit=np.full((b, slots), -1, dtype=np.int64),
+        unit_slot=np.full((b, n_units), -1, dtype=np.int64),
+        n_slots=np.zeros(b, dtype=np.int64),
+        unit_factor=np.zeros((b, n_units, 3, 3)),
+        set_fired=np.zeros((b, n_sets), dtype=np.bool_),
+        set_moment=np.zeros((b, n_sets, 3)),
+        set_force=np.zeros((b, n_sets, 3)),
+        posterior=np.full((b, 4), np.inf),
+        posterior_rank=np.zeros(b, dtype=np.int64),
     )
 
 
@@ -988,6 +1261,7 @@ class EpisodeBatch:
         if self.spec.estimate_com:
             theta_scale[6:] = np.linalg.norm(theta_nominal[6:])
         self.consts = step_consts(params)
+        self.units = _posterior_units(params, self.table)
         layout = row_layout(self.spec)
         self.tables = StepTables(
             moment_origin=self.table.moment_origin,
@@ -1001,6 +1275,7 @@ class EpisodeBatch:
             reduction=_reduction_matrix(self.spec, np.zeros((1, 0)))[0],
             theta_scale=theta_scale,
             info_group=np.array([0] * 6 + [1] * (n_params - 6), dtype=np.int64),
+            **_posterior_tables(self.units, params),
         )
         self.body = BodyState(
             inertia=np.zeros((b, 3, 3)),
@@ -1025,13 +1300,7 @@ class EpisodeBatch:
             status=np.zeros((b, 2)),
             eps=np.full((b, 2), 100.0),
         )
-        q = n_params if params.information else 0
-        self.information = InformationState(
-            sens_momentum=np.zeros((b, 3, q)),
-            sens=np.zeros((b, 3, q)),
-            fisher=np.zeros((b, q, q)),
-            crlb=np.full((b, 2), np.inf),
-        )
+        self.information = _information_state(params, b, self.units)
         # The true plant's errors (the jets' table is per body only when the jets err).
         errors = params.errors
         rows = self.table.n_actions if errors.jets else 0
@@ -1076,7 +1345,7 @@ class EpisodeBatch:
         (self.inertia, self.inertia_inv, self.com, self.theta_true, self.noise, self.w_true,
          self.steps, self.jet_seconds, self.peak_rate, self.score, self.rates_obs) = self.body
         self.theta_hat, self.theta_sd, self.sv, self.cond, self.status, self.eps = self.estimates
-        self.sens_momentum, self.sens, self.fisher, self.crlb = self.information
+        self.sens_momentum, self.sens, self.fisher, self.crlb = self.information[:4]
         self.true_moment, self.true_force, self.gyro_matrix, self.torque = self.truth  # fmt: skip
 
     def _bind(self) -> None:
@@ -1130,6 +1399,8 @@ class EpisodeBatch:
         self.theta_true[index, :6] = inertia_to_theta(self.inertia[index])
         if self.spec.estimate_com:
             self.theta_true[index, 6:] = self.com[index]
+        if self.params.posterior:
+            self._posterior_constants(index)
         self.initial_sample[index] = initial
         obs = np.empty((index.size, self.obs_size), dtype=np.float32)
         _restart_kernel(self.state, index, initial, obs)
@@ -1137,6 +1408,26 @@ class EpisodeBatch:
         self.flags[index] = False
         zeros = np.zeros(index.size)
         return StepOutput(obs, zeros, zeros.astype(bool), zeros.astype(bool))
+
+    def _posterior_constants(self, index: np.ndarray) -> None:
+        """The new episodes' constants of the posterior bound: each response unit's W at the
+        body's true c.m. (`running_posterior.unit_factors`), and each jet set's true moment
+        about the true c.m. and force (the drawn jets', else the nominal ones)."""
+        units, information = self.units, self.information
+        geometry = jet_geometry(self.model)
+        for b in index:
+            com = self.com[b]
+            information.unit_factor[b] = unit_factors(
+                self.params.priors, geometry, com, units.unit_jets
+            )
+            errors = self.errors[b]
+            if errors is not None and self.params.errors.jets:
+                moments, forces = true_jet_vectors(self._jet_positions, self.model.thrust, errors)
+            else:
+                forces = geometry.forces
+                moments = np.cross(geometry.positions, forces)
+            information.set_moment[b] = units.set_jets @ (moments - np.cross(com, forces))
+            information.set_force[b] = units.set_jets @ forces
 
     def _apply_errors(self, b: int, rng: np.random.Generator, initial: np.ndarray) -> np.ndarray:
         """Draw body ``b``'s errors into its true jets, gyro and torque; its first gyro
@@ -1245,7 +1536,24 @@ class EpisodeBatch:
             arrays = (self.theta_hat[at], self.theta_sd[at], self.theta_true[at])
         info["estimate"], info["estimate_sd"], info["true_theta"] = arrays
         info["action_mask"] = mask
+        if self.params.posterior:
+            info.update(self._posterior_info(at, one))
         return info
+
+    def _posterior_info(self, at: np.ndarray, one: bool) -> dict:
+        """The posterior bounds' info entries of the bodies ``at``: `POSTERIOR_INFO_KEYS`'s
+        figures (percent; posterior_R in the full env) and ``posterior_rank``."""
+        figures, rank = self.information.posterior[at], self.information.posterior_rank[at]
+        keys = POSTERIOR_INFO_KEYS if self.spec.estimate_com else POSTERIOR_INFO_KEYS_INERTIA
+        columns = [POSTERIOR_FIGURES.index(key) for key in keys]
+        if one:
+            values = figures[0].tolist()
+            out = {key: values[c] for key, c in zip(keys, columns, strict=True)}
+            out["posterior_rank"] = int(rank[0])
+            return out
+        out = {key: figures[:, c] for key, c in zip(keys, columns, strict=True)}
+        out["posterior_rank"] = rank
+        return out
 
     def info_one(self, b: int) -> dict:
         """Body ``b``'s `info` (Python scalars and fresh arrays)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-REWARD_MODES = ("lse", "information")
+REWARD_MODES = ("lse", "information", "posterior")
 
 
 def check(ok: bool, name: str, value, why: str) -> None:
@@ -19,9 +19,11 @@ class RewardParams:
     """How a decision interval is scored (the reward formula above).
 
     Attributes:
-        mode: "lse" (the decrease of log10 cond(Phi) and log10 eps of the onboard LSE) or
+        mode: "lse" (the decrease of log10 cond(Phi) and log10 eps of the onboard LSE),
             "information" (the decrease of log10 of the Cramér–Rao bound of the data so far;
-            needs the information tracked).
+            needs the information tracked) or "posterior" (the decrease of the mean log10 of
+            the posterior bounds posterior_I, posterior_shape and, with the c.m.,
+            posterior_R; needs the information tracked and priors on the calibration).
         cond_weight: weight of the decrease of log10 cond(Phi) ("lse" mode).
         error_weight: weight of the decrease of log10 eps, or of log10 of the bound (both in
             percent).
