@@ -108,10 +108,21 @@ class EnvConfig:
         jet_budget: propellant, jet-seconds (one jet firing for one second).
         rate_limit_deg_s: body-rate safety limit on |w|, deg/s; exceeding it ends the episode.
         rate_limit_penalty: reward subtracted when the rate limit ends an episode.
-        plant: "randomized" (drawn each episode) or "nominal" (Table 2 exactly).
+        plant: the plants the episodes fly: "randomized" (drawn each episode around Table 2,
+            by the three fields below), "nominal" (Table 2 exactly), "population" (drawn each
+            episode from the crew population, `massprops_env.core.population`), or the path
+            of a plant file (YAML, `massprops_env.plant_files`: each episode flies one of its
+            plants, drawn uniformly, unless a reset names one).
         moment_spread: principal moments are Table 2's times U(1 - spread, 1 + spread).
         axis_tilt_deg: principal axes are Table 2's turned by up to this angle, deg.
         com_offset_m: c.m. is Table 2's plus U(-offset, offset) per axis, m.
+        population_spread: the crew population's ranges scaled by this factor (>= 1) about
+            its nominal member (`CrewPopulation.widened`; 1: the population itself, 1.5: the
+            out-of-range plants), for ``plant="population"`` (and a reset that asks for the
+            population).
+        rate_shield: before every decision interval, mask the commands that could take any
+            of the plants above past ``rate_limit_deg_s`` (the env's docstring states the
+            guarantee); a masked command is flown as a coast (``info["shielded"]``).
         estimator: "lse" (the paper's) or "bias_compensated".
         observe_estimator: add log10 cond, the normalized estimate and its SDs to the observation.
         reward_mode: "lse" (the onboard estimator's progress) or "information" (the decrease of
@@ -162,6 +173,8 @@ class EnvConfig:
     moment_spread: float = 0.1
     axis_tilt_deg: float = 10.0
     com_offset_m: float = 0.02
+    population_spread: float = 1.0
+    rate_shield: bool = False
     estimator: str = "lse"
     observe_estimator: bool = False
     reward_mode: str = "lse"
@@ -194,9 +207,19 @@ class EnvConfig:
         ok = ok and all(isinstance(b, (int, float)) and math.isfinite(b) for b in bias)
         _require(ok, "gyro_bias_deg_s", bias, "must be three finite numbers (deg/s)")
         object.__setattr__(self, "gyro_bias_deg_s", tuple(float(b) for b in bias))
+        _require(isinstance(self.plant, str), "plant", self.plant, "must be a string")
+        if self.plant not in PLANT_CHOICES:
+            self.plant_file_plants()  # a plant file, or a ValueError naming the field
+        _require(
+            self.population_spread >= 1,
+            "population_spread", self.population_spread, "must be at least 1",
+        )  # fmt: skip
+        if self.population_spread != 1:
+            from massprops_env.core.plants import crew_population
+
+            crew_population(self.population_spread)  # a valid population, or a ValueError
         for name, choices in (
             ("action_mode", ACTION_MODES),
-            ("plant", PLANT_CHOICES),
             ("estimator", ESTIMATORS),
             ("reward_mode", REWARD_MODES),
         ):
@@ -239,6 +262,27 @@ class EnvConfig:
             "episode_duration", self.episode_duration,
             f"must be a whole number of decision intervals ({self.decision_interval:g} s)",
         )  # fmt: skip
+
+    def plant_file_plants(self):
+        """The plants of the plant file ``plant`` names (`massprops_env.plant_files`), as a
+        tuple of `MassProperties`; None if ``plant`` is one of the named choices. ValueError
+        naming the field for a name that is neither, and the loader's error for a bad file."""
+        if self.plant in PLANT_CHOICES:
+            return None
+        path = Path(self.plant)
+        if path.suffix.lower() not in (".yaml", ".yml") and not path.is_file():
+            close = difflib.get_close_matches(self.plant, PLANT_CHOICES, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(
+                f"plant={self.plant!r}: must be one of {PLANT_CHOICES}{hint} or the path of a "
+                "plant file (YAML)"
+            )
+        from massprops_env.plant_files import load_plants
+
+        try:
+            return load_plants(path)
+        except ValueError as error:
+            raise ValueError(f"plant={self.plant!r}: {error}") from None
 
     @property
     def samples_per_step(self) -> int:
@@ -284,7 +328,7 @@ class EnvConfig:
         from massprops_env.core.episodes import EpisodeParams
         from massprops_env.core.estimator import EstimatorSpec
         from massprops_env.core.params import GyroParams
-        from massprops_env.core.plants import PlantDistribution
+        from massprops_env.core.plants import PlantDistribution, crew_population
         from massprops_env.core.reward import RewardParams
         from massprops_env.core.safer import SaferModel
 
@@ -305,7 +349,10 @@ class EnvConfig:
                 math.radians(self.axis_tilt_deg),
                 self.com_offset_m,
             ),
-            plant=self.plant,
+            plant=self.plant if self.plant in PLANT_CHOICES else "list",
+            population=crew_population(self.population_spread),
+            plant_list=self.plant_file_plants() or (),
+            rate_shield=self.rate_shield,
             action_mode=self.action_mode,
             decision_interval=self.decision_interval,
             duration=self.episode_duration,

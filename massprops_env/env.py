@@ -16,9 +16,39 @@ from massprops_env.core.episodes import (
     observation_names,
 )
 from massprops_env.core.params import MassProperties
+from massprops_env.core.plants import PLANT_CHOICES
 from massprops_env.core.safer import COMMAND_NAMES
 
 RESET_OPTIONS = {"plant"}
+
+
+def check_plant_option(plant, num_envs: int | None = None) -> list:
+    """The reset option ``plant`` as one plant choice per env (a list of ``num_envs``, or of
+    one for the single env): None (the configured plants), a name of `PLANT_CHOICES` or a
+    `MassProperties` for every env, or (vector env only, ``num_envs`` given) a sequence of
+    ``num_envs`` `MassProperties`, one per env. ValueError naming what is wrong."""
+    n = 1 if num_envs is None else int(num_envs)
+    if (
+        plant is None
+        or isinstance(plant, MassProperties)
+        or (isinstance(plant, str) and plant in PLANT_CHOICES)
+    ):
+        return [plant] * n
+    if num_envs is not None and isinstance(plant, (list, tuple)):
+        if len(plant) != n:
+            raise ValueError(
+                f"reset option plant: a list of plants needs one per env ({n}), got {len(plant)}"
+            )
+        for i, item in enumerate(plant):
+            if not isinstance(item, MassProperties):
+                raise ValueError(
+                    f"reset option plant: entry {i} must be a MassProperties, got {item!r}"
+                )
+        return list(plant)
+    per_env = ", or a list of one MassProperties per env" if num_envs is not None else ""
+    raise ValueError(
+        f"reset option plant={plant!r}: must be one of {PLANT_CHOICES} or a MassProperties{per_env}"
+    )
 
 
 def make_spaces(params: EpisodeParams) -> tuple[spaces.Space, spaces.Box]:
@@ -122,13 +152,60 @@ class SaferEnv(gym.Env):
       an efficient estimator (the output-error ML of `massprops_env.core.ml`) does well.
 
     ## Starting State
-    At rest, with a new true plant: principal moments of Table 2 times U(1 -
-    ``moment_spread``, 1 + ``moment_spread``) (redrawn until they obey the triangle
-    inequality), principal axes turned by U(0, ``axis_tilt_deg``) about a uniform random
-    axis, c.m. offset by U(-``com_offset_m``, ``com_offset_m``) per axis; or Table 2 exactly
-    with ``plant="nominal"`` or ``reset(options={"plant": "nominal"})`` (also accepted: a
-    ``MassProperties``). The jets stay where Table 2's c.m. put them. A seed reproduces the
-    plant and all gyro noise (drawn at reset for the whole episode).
+    At rest, with a new true plant, by ``plant``:
+
+    - ``"randomized"`` (default): principal moments of Table 2 times U(1 - ``moment_spread``,
+      1 + ``moment_spread``) (redrawn until they obey the triangle inequality), principal
+      axes turned by U(0, ``axis_tilt_deg``) about a uniform random axis, c.m. offset by
+      U(-``com_offset_m``, ``com_offset_m``) per axis;
+    - ``"nominal"``: Table 2 exactly;
+    - ``"population"``: a crew member of the crew population
+      (`massprops_env.core.population`, where every assumption and its source is stated):
+      SAFER on a suited astronaut of stature U(1.575, 1.905) m and body-mass index U(18.5,
+      29) kg/m^2, legs and each arm at any flexion of their ranges, carrying an item of 1-20
+      kg in front of the chest with probability 0.5. Its principal moments span 0.70-2.04x,
+      0.64-1.60x and 0.69-1.64x Table 2's, its c.m. lies up to 14 cm from Table 2's, and its
+      nominal member is Table 2. ``population_spread`` scales every range about the
+      nominal member (1.5: the out-of-range plants);
+    - the path of a plant file (`massprops_env.plant_files`): one of its plants, drawn
+      uniformly.
+
+    ``reset(options={"plant": p})`` overrides it for that episode: a name above or a
+    ``MassProperties`` (the vector env also takes a list of one ``MassProperties`` per env).
+    The jets stay where Table 2's c.m. put them. A seed reproduces the plant (drawn first
+    from the episode's generator) and all gyro noise (drawn at reset for the whole episode).
+
+    ## Rate shield (``rate_shield=True``; off by default)
+    Before every decision interval the env masks each command that could take any of the
+    configured plants past ``rate_limit_deg_s``, during the firing or in any coast after it
+    until the episode's end. The configured plants are ``plant``'s, built into a
+    `massprops_env.core.shield.PlantEnvelope` once at construction: the randomized
+    distribution's bounds, the crew population's certified bounds (with its spread), Table 2,
+    or the plant file's plants. ``action_masks()`` and ``info["action_mask"]`` are the
+    propellant's mask and the shield's together (an action must pass both; the form
+    ``sb3_contrib.MaskablePPO`` takes). An action the shield masks that is sent anyway (by a
+    policy that ignores the mask, such as the scripted maneuvers) is flown as a coast, and
+    ``info["shielded"]`` says so. In the multidiscrete mode the mask is per axis
+    (`massprops_env.core.shield.multidiscrete_shield_mask`): every action built from allowed
+    choices is safe, and an action with a masked choice is flown as a coast.
+
+    The guarantee: let lambda bound every configured plant's smallest principal moment from
+    below (certified over the whole population, `CrewPopulation.lambda_min`), |m|_max bound
+    a command's moment about any of their c.m. with any jet error of the world, tau_max be
+    the sum of the world's disturbance torques, dt the decision interval and t_end the
+    episode's end. A command is allowed at t_k if and only if
+
+        sqrt(lambda |w_k| |H_k|) + |m|_max dt + tau_max (t_end - t_k) <= lambda w_max,
+
+    with |w_k| and |H_k| = |I w_k| those of the simulated body. Then, for every plant of the
+    configured ones, |w(t)| <= w_max at every instant of the episode whatever the policy
+    sends: the theorem of `massprops_env.core.shield` and its proof (in short, lambda |w|^2 <=
+    2 T; T is constant in a coast and grows by at most |m| |w| per second while firing; and
+    2 T_k = w_k . H_k <= |w_k| |H_k| at every decision). So the rate limit never ends a
+    shielded episode (up to the RK4 integrator's error, far inside the bound's slack). A
+    coast is always allowed. Refused with a ValueError naming them: configured plants that
+    are not provably positive definite, a reset plant outside the configured ones, and a
+    world whose disturbance torques alone could pass the limit before t_end.
 
     ## The real jetpack's errors (off by default)
     The error fields (`massprops_env.config.ERROR_FIELDS`; presets in ``configs/env/``:
@@ -153,7 +230,8 @@ class SaferEnv(gym.Env):
     ``eps_I`` (and ``eps_R`` in the full env) percent, ``cond``, ``rank_deficient``,
     ``estimate`` and ``estimate_sd`` (SI), ``true_theta``, ``jet_seconds_used``,
     ``jets_fired``, ``firing_refused``, ``jet_select_dropped``, ``peak_rate_deg_s`` (episode so
-    far), ``rate_limit_exceeded``, ``action_mask``; with the bias-compensated estimator also
+    far), ``rate_limit_exceeded``, ``action_mask``; with the rate shield ``shielded`` (the
+    step's action was masked and flown as a coast); with the bias-compensated estimator also
     ``compensated`` and ``information_retained``. With the information tracked
     (``track_information=True`` or the "information" reward): ``crlb_I`` (and ``crlb_R`` in
     the full env), the Cramér–Rao bound of the data so far on this episode's true plant,
@@ -168,7 +246,9 @@ class SaferEnv(gym.Env):
 
     ## Arguments
     Every field of `massprops_env.config.EnvConfig` is a keyword argument (see its docstring
-    for units and meaning); the registered ids' spec kwargs hold their defaults. Also
+    for units and meaning); the registered ids' spec kwargs hold their defaults. Among them
+    ``plant`` ("randomized", "nominal", "population" or a plant file's path),
+    ``population_spread`` (>= 1) and ``rate_shield`` (bool), described above. Also
     ``render_mode`` ("rgb_array" or "human"). Invalid or unknown arguments raise ValueError
     naming them.
 
@@ -179,8 +259,10 @@ class SaferEnv(gym.Env):
 
     ## Version History
     - v0: initial version; later additions with defaults that keep it unchanged:
-      ``reward_mode``, ``track_information``, ``record_episode``, and the error fields
-      (``thrust_error`` ... ``solar_torque_nm``).
+      ``reward_mode``, ``track_information``, ``record_episode``, the error fields
+      (``thrust_error`` ... ``solar_torque_nm``), the crew population (``plant="population"``,
+      ``population_spread``), plant files (``plant=PATH``), the rate shield (``rate_shield``,
+      ``info["shielded"]``), and the vector env's reset option of one plant per env.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
@@ -203,14 +285,8 @@ class SaferEnv(gym.Env):
         super().reset(seed=seed)
         options = dict(options or {})
         check_keys(options, RESET_OPTIONS, "reset option")
-        plant = options.get("plant")
-        if plant is not None and not (
-            isinstance(plant, MassProperties) or plant in ("nominal", "randomized")
-        ):
-            raise ValueError(
-                f"reset option plant={plant!r}: must be 'nominal', 'randomized' or a MassProperties"
-            )
-        out = self.engine.reset([0], [self.np_random], [plant])
+        plants = check_plant_option(options.get("plant"))
+        out = self.engine.reset([0], [self.np_random], plants)
         self._needs_reset = False
         info = self.engine.info_one(0)
         if self.render_mode is not None:

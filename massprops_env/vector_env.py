@@ -11,7 +11,7 @@ from gymnasium.vector.utils import batch_space
 
 from massprops_env.config import EnvConfig, check_keys
 from massprops_env.core.episodes import EpisodeBatch, observation_names
-from massprops_env.env import RESET_OPTIONS, make_spaces
+from massprops_env.env import RESET_OPTIONS, check_plant_option, make_spaces
 
 
 class SaferVectorEnv(VectorEnv):
@@ -39,6 +39,11 @@ class SaferVectorEnv(VectorEnv):
 
     Seeding: ``reset(seed=s)`` seeds env i with s + i (a list seeds each env); every env draws
     its plant and gyro noise from its own generator, also on autoreset.
+
+    Reset options: ``options={"plant": p}`` as for `SaferEnv` (a plant name or a
+    ``MassProperties``, for every env), or a list of N ``MassProperties``: env i then flies
+    the i-th (its gyro noise still drawn from its own generator; with the rate shield on, each
+    must lie in the shield's plants). An autoreset draws from the configured plants again.
 
     Args:
         num_envs: N.
@@ -95,6 +100,9 @@ class SaferVectorEnv(VectorEnv):
         self._ended = np.zeros(self.num_envs, dtype=bool)  # NEXT_STEP: reset on the next step
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        options = dict(options or {})
+        check_keys(options, RESET_OPTIONS, "reset option")
+        plants = check_plant_option(options.get("plant"), self.num_envs)
         if isinstance(seed, (int, np.integer)):
             seeds = [int(seed) + i for i in range(self.num_envs)]
         elif seed is None:
@@ -106,9 +114,6 @@ class SaferVectorEnv(VectorEnv):
         for i, s in enumerate(seeds):
             if s is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(s)
-        options = dict(options or {})
-        check_keys(options, RESET_OPTIONS, "reset option")
-        plants = [options.get("plant")] * self.num_envs
         out = self.engine.reset(self._everyone, self._rngs, plants)
         self._started = True
         self._ended[:] = False

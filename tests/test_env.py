@@ -380,3 +380,129 @@ def test_tracking_the_information_leaves_the_episode_as_it_was():
 def test_invalid_information_kwargs_are_named(kwargs, message):
     with pytest.raises(ValueError, match=message):
         gym.make(INERTIA_ENV_ID, **kwargs)
+
+
+# ---------------------------------------------------------------- the crew population, the shield
+
+EXAMPLE_PLANTS = "configs/plants/example.yaml"
+
+
+def test_population_plants_are_the_populations_draws_from_the_seed():
+    from massprops_env.core.population import CrewPopulation
+
+    env = gym.make(INERTIA_ENV_ID, plant="population")
+    for seed in (3, 4):
+        env.reset(seed=seed)
+        inertia, com = CrewPopulation().sample_arrays(np.random.default_rng(seed))
+        np.testing.assert_array_equal(env.unwrapped.true_plant.inertia, inertia)
+        np.testing.assert_array_equal(env.unwrapped.true_plant.com, com)
+    wide = gym.make(INERTIA_ENV_ID, plant="population", population_spread=1.5)
+    wide.reset(seed=4)
+    inertia, _ = CrewPopulation().widened(1.5).sample_arrays(np.random.default_rng(4))
+    np.testing.assert_array_equal(wide.unwrapped.true_plant.inertia, inertia)
+    assert not np.array_equal(inertia, env.unwrapped.true_plant.inertia)
+    # A reset may ask for the population in an env configured otherwise.
+    plain = gym.make(INERTIA_ENV_ID)
+    plain.reset(seed=4, options={"plant": "population"})
+    np.testing.assert_array_equal(plain.unwrapped.true_plant.inertia,
+                                  env.unwrapped.true_plant.inertia)  # fmt: skip
+
+
+def test_a_plant_file_flies_each_of_its_plants():
+    from massprops_env.plant_files import load_plants
+
+    plants = load_plants(EXAMPLE_PLANTS)
+    env = gym.make(INERTIA_ENV_ID, plant=EXAMPLE_PLANTS)
+    flown = set()
+    for seed in range(20):
+        env.reset(seed=seed)
+        inertia = env.unwrapped.true_plant.inertia
+        matches = [i for i, p in enumerate(plants) if np.array_equal(p.inertia, inertia)]
+        assert len(matches) == 1
+        flown.add(matches[0])
+    assert flown == {0, 1, 2}
+
+
+def _spin_until_masked(env, action=1):
+    """Fire ``action`` until the shield masks it; the observation then."""
+    obs, info = env.reset(seed=0)
+    for _ in range(60):
+        if not info["action_mask"][action]:
+            return obs, info
+        obs, _, _, _, info = env.step(action)
+    raise AssertionError("the shield never masked the command")
+
+
+def test_a_masked_action_is_flown_as_a_coast_and_says_so():
+    kwargs = {"plant": "population", "rate_shield": True, "jet_budget": 200.0}
+    sent, coasted = gym.make(INERTIA_ENV_ID, **kwargs), gym.make(INERTIA_ENV_ID, **kwargs)
+    _spin_until_masked(sent)
+    _spin_until_masked(coasted)
+    assert not sent.unwrapped.engine.shield_masks()[0, 1]  # the shield's own mask, not the budget
+    a, b = sent.step(1), coasted.step(0)
+    assert a[4]["shielded"] and not b[4]["shielded"]
+    assert a[4]["jets_fired"] == 0 and not a[4]["firing_refused"]
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1] and a[4]["eps_I"] == b[4]["eps_I"]
+
+
+def test_the_shield_changes_nothing_when_it_masks_nothing():
+    """The triple spin-up on Table 2 under the population's shield: nothing masked (the
+    energy certificate lets all 30 jet-seconds through), so the episode is the unshielded
+    one bit for bit."""
+    shielded = gym.make(INERTIA_ENV_ID, plant="population", rate_shield=True)
+    plain = gym.make(INERTIA_ENV_ID, plant="population")
+    policy = scripted_policy("triple", shielded.unwrapped.config)
+    options = {"plant": "nominal"}
+    a = _rollout(shielded, policy, seed=2, options=options)
+    b = _rollout(plain, policy, seed=2, options=options)
+    assert len(a) == len(b) == 61
+    assert not any(step[4].get("shielded", False) for step in a)
+    for x, y in zip(a, b, strict=True):
+        assert _same(x[:4], y[:4]) and x[4]["eps_I"] == y[4]["eps_I"]
+    assert "shielded" not in b[-1][4]  # and the unshielded env says nothing of a shield
+
+
+def test_the_triple_spin_up_is_shielded_on_the_smallest_crew_member():
+    from massprops_env.core.plants import crew_population
+
+    smallest = dict(crew_population().extreme_plants())["smallest-moment"]
+    runs = {}
+    for shield in (False, True):
+        env = gym.make(INERTIA_ENV_ID, plant="population", rate_shield=shield)
+        trace = _rollout(env, scripted_policy("triple", env.unwrapped.config), seed=0,
+                         options={"plant": smallest})  # fmt: skip
+        runs[shield] = trace
+    last = runs[True][-1][4]
+    coasted = sum(step[4]["shielded"] for step in runs[True])
+    assert 0 < coasted < 30 and last["jet_seconds_used"] == 30 - 2 * coasted
+    assert last["peak_rate_deg_s"] < runs[False][-1][4]["peak_rate_deg_s"]
+    assert not last["rate_limit_exceeded"] and runs[True][-1][3]  # ran its time out
+
+
+def test_bad_shield_input_is_named(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("plants:\n  - name: light\n    inertia: [[1, 0, 0], [0, 2, 0], [0, 0, -3]]\n"
+                   "    com: [0, 0, 0]\n")  # fmt: skip
+    with pytest.raises(ValueError, match=r"plant=.*plant 0 \('light'\).*positive definite"):
+        gym.make(INERTIA_ENV_ID, plant=str(bad), rate_shield=True)
+    with pytest.raises(ValueError, match=r"population_spread=0\.5: must be at least 1"):
+        gym.make(INERTIA_ENV_ID, plant="population", population_spread=0.5)
+    with pytest.raises(ValueError, match=r"population_spread=9\.0: the widened crew population"):
+        gym.make(INERTIA_ENV_ID, plant="population", population_spread=9.0)
+    with pytest.raises(ValueError, match="rate_shield=1: must be true or false"):
+        gym.make(INERTIA_ENV_ID, rate_shield=1)
+    # Torques that alone would pass the limit within the episode leave nothing to guarantee.
+    with pytest.raises(ValueError, match="disturbance torques"):
+        gym.make(INERTIA_ENV_ID, rate_shield=True, aero_torque_nm=1.0)
+    # A reset plant the shield does not cover: the population's smallest member is lighter
+    # than the randomized plants the shield was built for.
+    from massprops_env.core.plants import crew_population
+
+    smallest = dict(crew_population().extreme_plants())["smallest-moment"]
+    env = gym.make(INERTIA_ENV_ID, rate_shield=True)
+    with pytest.raises(ValueError, match="outside the rate shield's plants"):
+        env.reset(seed=0, options={"plant": smallest})
+    with pytest.raises(ValueError, match="'population' is outside"):
+        env.reset(seed=0, options={"plant": "population"})
+    env.reset(seed=0, options={"plant": "nominal"})  # Table 2 is inside

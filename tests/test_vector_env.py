@@ -47,8 +47,11 @@ def _pair(env_id, n, mode=AutoresetMode.SAME_STEP, **kwargs):
         {"action_mode": "multidiscrete", "observe_estimator": True},
         {"estimator": "bias_compensated", "jet_budget": 12.0},
         {"track_information": True, "record_episode": True, **FLIGHT_ERRORS},
+        {"plant": "population", "rate_shield": True, "jet_budget": 200.0,
+         "rate_limit_deg_s": 20.0, "action_mode": "multidiscrete", **FLIGHT_ERRORS},
     ],
-    ids=["default", "multidiscrete", "bias_compensated", "information_recorded_flight"],
+    ids=["default", "multidiscrete", "bias_compensated", "information_recorded_flight",
+         "shielded_population_flight"],
 )
 def test_native_vector_env_equals_n_single_envs_through_autoresets(mode, env_id, kwargs):
     n = 20  # above the parallel threshold, so the multi-threaded kernel is the one compared
@@ -252,3 +255,89 @@ def test_vector_env_hands_over_the_recordings_of_finished_episodes():
         np.testing.assert_array_equal(mine[i].measured, theirs[i].measured)
         np.testing.assert_array_equal(mine[i].moment_origin, theirs[i].moment_origin)
         assert mine[i].measured.shape == (5 * 50 + 1, 3)
+
+
+# ---------------------------------------------------------------- the crew population, the shield
+
+
+def _extreme_plants():
+    from massprops_env.core.plants import crew_population
+
+    return [plant for _, plant in crew_population().extreme_plants()]
+
+
+def test_two_thousand_random_action_episodes_on_the_extreme_plants_never_pass_the_limit():
+    """The shield's guarantee through the env: the population's 33 extreme members (its
+    corners and its smallest principal moment), flight jet errors and disturbance torques,
+    uniformly random actions (the shield coasts the masked ones), 120 jet-seconds."""
+    extremes = _extreme_plants()
+    n = 2000
+    plants = [extremes[i % len(extremes)] for i in range(n)]
+    world = {"thrust_error": 0.03, "jet_misalignment_deg": 1.0, "aero_torque_nm": 7e-4,
+             "gravity_gradient_torque_nm": 7.6e-5}  # fmt: skip
+    outcome = {}
+    for shield in (True, False):
+        env = SaferVectorEnv(num_envs=n, plant="population", rate_shield=shield, jet_budget=120.0,
+                             autoreset_mode="SameStep", **world)  # fmt: skip
+        env.reset(seed=0, options={"plant": plants})
+        env.action_space.seed(0)
+        violated, peak, shielded = np.zeros(n, dtype=bool), np.zeros(n), 0
+        for _ in range(env.config.max_episode_steps):  # one episode per env
+            _, _, terminated, truncated, info = env.step(env.action_space.sample())
+            last = info["final_info"] if (terminated | truncated).any() else info
+            ended = terminated | truncated
+            violated |= terminated
+            peak = np.maximum(peak, np.where(ended, last["peak_rate_deg_s"],
+                                             info["peak_rate_deg_s"]))  # fmt: skip
+            shielded += int(np.sum(np.where(ended, last.get("shielded", 0),
+                                            info.get("shielded", 0))))  # fmt: skip
+        outcome[shield] = violated.sum(), peak.max(), shielded
+    violations, peak, shielded = outcome[True]
+    assert violations == 0 and peak <= 60.0
+    assert peak > 0.9 * 60.0 and shielded > 0  # the shield worked near the limit
+    assert outcome[False][0] > 0  # the same actions without it pass the limit
+
+
+def test_a_reset_list_gives_every_env_its_own_plant_and_is_checked():
+    extremes = _extreme_plants()[:3]
+    env = SaferVectorEnv(num_envs=3, plant="population")
+    env.reset(seed=4, options={"plant": extremes})
+    for i, plant in enumerate(extremes):
+        np.testing.assert_array_equal(env.engine.inertia[i], plant.inertia)
+        np.testing.assert_array_equal(env.engine.com[i], plant.com)
+    # The gyro noise is still each env's own: env 0 alone, seeded the same, flies the same.
+    single = SaferVectorEnv(num_envs=1, plant="population")
+    single.reset(seed=4, options={"plant": [extremes[0]]})
+    np.testing.assert_array_equal(single.engine.noise[0], env.engine.noise[0])
+    with pytest.raises(ValueError, match=r"one per env \(3\), got 2"):
+        env.reset(options={"plant": extremes[:2]})
+    with pytest.raises(ValueError, match="entry 1 must be a MassProperties"):
+        env.reset(options={"plant": [extremes[0], "nominal", extremes[2]]})
+    with pytest.raises(ValueError, match="plant='crew'"):
+        env.reset(options={"plant": "crew"})
+
+
+def test_maskable_ppo_trains_on_the_shielded_env_and_never_sends_a_masked_action():
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Count(BaseCallback):
+        shielded = violations = masked_entries = 0
+
+        def _on_step(self):
+            for info in self.locals["infos"]:
+                Count.shielded += int(info["shielded"])
+                Count.violations += int(info["rate_limit_exceeded"])
+                Count.masked_entries += int(np.sum(~info["action_mask"]))
+            return True
+
+    # A 15 deg/s limit and a large budget: the shield masks often, from the first episode.
+    venv = VecMonitor(make_sb3_vec_env(INERTIA_ENV_ID, 4, seed=0, plant="population",
+                                       rate_shield=True, rate_limit_deg_s=15.0,
+                                       jet_budget=200.0))  # fmt: skip
+    model = MaskablePPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0,
+                        device="cpu")  # fmt: skip
+    model.learn(total_timesteps=512, callback=Count())
+    assert model.num_timesteps >= 512
+    assert Count.masked_entries > 0  # the masks restricted the agent
+    assert Count.shielded == 0 and Count.violations == 0  # and it kept to them

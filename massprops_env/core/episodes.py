@@ -94,8 +94,10 @@ from massprops_env.core.information import (
 from massprops_env.core.jet_select import ACTION_MODES, AXES, build_action_table
 from massprops_env.core.params import MassProperties, inertia_to_theta
 from massprops_env.core.plants import PLANT_CHOICES, PlantDistribution
+from massprops_env.core.population import CrewPopulation
 from massprops_env.core.reward import RewardParams, check
 from massprops_env.core.safer import MAX_JETS_PER_CYCLE, ROTATION_AXES, SaferModel
+from massprops_env.core.shield import COAST_ROW, PlantEnvelope, RateShield
 
 _WHOLE = 1e-9
 
@@ -109,8 +111,15 @@ class EpisodeParams:
         estimator: what the onboard estimator estimates and how (its ``noise_sd`` is the one
             the bias compensation assumes).
         plants: the distribution each randomized episode's plant is drawn from.
-        plant: "randomized" (drawn from ``plants`` each episode) or "nominal"
-            (``model.nominal``).
+        plant: "randomized" (drawn from ``plants`` each episode), "nominal"
+            (``model.nominal``), "population" (drawn from ``population``) or "list" (one of
+            ``plant_list``, drawn uniformly).
+        population: the crew population a "population" episode's plant is drawn from (and
+            that a reset may ask for); None: none.
+        plant_list: the plants of "list" (empty otherwise).
+        rate_shield: mask, before every interval, the commands that could take any plant of
+            the configured ones (``plant``'s) past ``rate_limit`` (`shield.RateShield`); a
+            masked command is flown as a coast.
         action_mode: "discrete" or "multidiscrete" (see `jet_select`).
         decision_interval: time one action is held, s (a whole number of gyro samples).
         duration: episode length, s (a whole number of decision intervals).
@@ -132,6 +141,9 @@ class EpisodeParams:
     estimator: EstimatorSpec
     plants: PlantDistribution
     plant: str = "randomized"
+    population: CrewPopulation | None = None
+    plant_list: tuple[MassProperties, ...] = ()
+    rate_shield: bool = False
     action_mode: str = "discrete"
     decision_interval: float = 1.0
     duration: float = 60.0
@@ -147,7 +159,28 @@ class EpisodeParams:
     max_steps: int = field(init=False)
 
     def __post_init__(self) -> None:
-        check(self.plant in PLANT_CHOICES, "plant", self.plant, f"must be one of {PLANT_CHOICES}")
+        choices = (*PLANT_CHOICES, "list")
+        check(self.plant in choices, "plant", self.plant, f"must be one of {choices}")
+        check(
+            self.population is None or isinstance(self.population, CrewPopulation),
+            "population", self.population, "must be a CrewPopulation or None",
+        )  # fmt: skip
+        check(
+            self.plant != "population" or self.population is not None,
+            "population", self.population, 'must be given for plant="population"',
+        )  # fmt: skip
+        object.__setattr__(self, "plant_list", tuple(self.plant_list))
+        check(
+            all(isinstance(p, MassProperties) for p in self.plant_list),
+            "plant_list", self.plant_list, "must hold MassProperties only",
+        )  # fmt: skip
+        check(
+            (self.plant == "list") == bool(self.plant_list),
+            "plant_list", f"{len(self.plant_list)} plants",
+            'must hold at least one plant for plant="list", and none otherwise',
+        )  # fmt: skip
+        check(isinstance(self.rate_shield, bool), "rate_shield", self.rate_shield,
+              "must be true or false")  # fmt: skip
         check(
             self.action_mode in ACTION_MODES,
             "action_mode", self.action_mode, f"must be one of {ACTION_MODES}",
@@ -914,6 +947,12 @@ class EpisodeBatch:
     `TruthState` ``truth``, `RecordState` ``record``; see the module docstring), built once
     here; the attributes below name their arrays for the Python side.
 
+    With ``params.rate_shield`` the engine holds a `shield.RateShield` (``shield``) over the
+    configured plants (``params.plant``'s `PlantEnvelope`, built once here). Before every
+    step it masks, from each simulated body's |H| = |I w| and |w| (``inertia``, ``w_true``),
+    the commands that could take any of those plants past the rate limit; a body whose action
+    is masked flies a coast instead, and ``shielded`` (B,) says which did in the last step.
+
     Args:
         params: what the episodes are (validated).
         batch: number of bodies B.
@@ -998,6 +1037,17 @@ class EpisodeBatch:
         )
         self.initial_sample = np.zeros((b, 3))
         self.errors: list[EpisodeErrors | None] = [None] * b
+        self.population = params.population
+        self.plant_list = params.plant_list
+        # The rate shield over the configured plants, and which bodies it coasted last step.
+        self.shield = None
+        if params.rate_shield:
+            self.shield = RateShield.build(
+                self.model, self.table, self.plant_envelope(), params.errors, params.rate_limit,
+                params.decision_interval, params.duration,
+            )  # fmt: skip
+        self.shielded = np.zeros(b, dtype=bool)
+        self._shield_cache: np.ndarray | None = None  # every body's mask until a step or reset
         self.fired = np.zeros(b, dtype=np.int64)  # jets fired in the last step
         # Last step's [rate limit exceeded, time up, firing refused, jet-select dropped part].
         self.flags = np.zeros((b, 4), dtype=np.bool_)
@@ -1035,7 +1085,9 @@ class EpisodeBatch:
     # ------------------------------------------------------------------ reset
     def draw_plant(self, rng: np.random.Generator, plant=None) -> tuple[np.ndarray, np.ndarray]:
         """(inertia, c.m.) of a new episode's plant: ``plant`` if given ("nominal",
-        "randomized" or a MassProperties), else the params' choice."""
+        "randomized", "population", "list" or a MassProperties), else the params' choice.
+        A draw takes its numbers from ``rng`` only: "randomized" and "population" draw the
+        plant, "list" one index (uniform); "nominal" and a MassProperties draw nothing."""
         plant = self.params.plant if plant is None else plant
         if isinstance(plant, MassProperties):
             return plant.inertia, plant.com
@@ -1043,10 +1095,61 @@ class EpisodeBatch:
             return self.model.nominal.inertia, self.model.nominal.com
         if plant == "randomized":
             return self.distribution.sample_arrays(rng)
+        if plant == "population":
+            return self._crew_population().sample_arrays(rng)
+        if plant == "list" and self.plant_list:
+            chosen = self.plant_list[int(rng.integers(len(self.plant_list)))]
+            return chosen.inertia, chosen.com
         raise ValueError(
-            f"plant must be 'nominal', 'randomized' or a MassProperties, got {plant!r}"
+            "plant must be 'nominal', 'randomized', 'population', 'list' (with a plant list) "
+            f"or a MassProperties, got {plant!r}"
         )
 
+    def _crew_population(self) -> CrewPopulation:
+        if self.population is None:
+            raise ValueError(
+                'plant="population": these episodes have no crew population (EpisodeParams'
+                ".population)"
+            )
+        return self.population
+
+    def plant_envelope(self, plant=None) -> PlantEnvelope:
+        """What the rate shield knows of a plant choice (``plant`` as in `draw_plant`; the
+        params' by default): its `PlantEnvelope`. ValueError naming it if its plants are not
+        provably positive definite."""
+        plant = self.params.plant if plant is None else plant
+        if isinstance(plant, MassProperties):
+            return PlantEnvelope.from_plants([plant], name="reset plant")
+        if plant == "nominal":
+            return PlantEnvelope.from_plants([self.model.nominal], name="nominal plant")
+        if plant == "randomized":
+            return PlantEnvelope.from_distribution(self.distribution, name="randomized plants")
+        if plant == "population":
+            return PlantEnvelope.from_population(self._crew_population(), name="crew population")
+        if plant == "list" and self.plant_list:
+            return PlantEnvelope.from_plants(self.plant_list, name="plant list")
+        raise ValueError(
+            "plant must be 'nominal', 'randomized', 'population', 'list' (with a plant list) "
+            f"or a MassProperties, got {plant!r}"
+        )
+
+    def _check_shielded_plant(self, plant) -> None:
+        """With the shield on, a plant asked for at reset must be one its guarantee covers."""
+        if (
+            self.shield is None
+            or plant is None
+            or (isinstance(plant, str) and plant == self.params.plant)
+        ):
+            return
+        if not self.shield.envelope.covers(self.plant_envelope(plant)):
+            envelope = self.shield.envelope
+            name = plant if isinstance(plant, str) else "a MassProperties"
+            raise ValueError(
+                f"reset plant {name!r} is outside the rate shield's plants ({envelope.name}: "
+                f"smallest principal moment >= {envelope.lambda_min:.6g} kg m^2, c.m. in "
+                f"{envelope.com_lo.tolist()} .. {envelope.com_hi.tolist()} m), so the shield "
+                "could not guarantee the rate limit for it; configure the shield over it"
+            )
 
     def reset(
         self, index: Sequence[int], rngs: Sequence[np.random.Generator], plants=None
@@ -1059,7 +1162,17 @@ class EpisodeBatch:
         """
         index = np.asarray(index, dtype=np.int64)
         plants = [None] * index.size if plants is None else list(plants)
+        if len(plants) != index.size:
+            raise ValueError(f"reset needs one plant (or None) per body: {len(plants)} for "
+                             f"{index.size} bodies")  # fmt: skip
+        if self.shield is not None:
+            checked: list = []
+            for plant in plants:
+                if not any(plant is c for c in checked):
+                    self._check_shielded_plant(plant)
+                    checked.append(plant)
         initial = np.zeros((index.size, 3))
+        self._shield_cache = None
         for i, b in enumerate(index):
             self.inertia[b], self.com[b] = self.draw_plant(rngs[i], plants[i])
             initial[i] = gyro_noise(rngs[i], (3,), self.gyro)
@@ -1075,6 +1188,7 @@ class EpisodeBatch:
         _restart_kernel(self.state, index, initial, obs)
         self.fired[index] = 0
         self.flags[index] = False
+        self.shielded[index] = False
         zeros = np.zeros(index.size)
         return StepOutput(obs, zeros, zeros.astype(bool), zeros.astype(bool))
 
@@ -1102,14 +1216,22 @@ class EpisodeBatch:
         ``hold``: indices of bodies that keep their state (a NEXT_STEP autoreset's reset
         step); their outputs are then meaningless. The step's info is then `info` (batched,
         or one body's).
+
+        With the rate shield, a body whose action the shield masks (`shield_masks`) flies a
+        coast instead (``shielded``).
         """
         rows = self.table.flat_index(actions)
+        if self.shield is not None:
+            allowed = self.shield.allows(self.shield_masks(), actions)
+            np.logical_not(allowed, out=self.shielded)
+            rows = np.where(allowed, rows, COAST_ROW)
         b = self.batch
         held = None
         if hold is not None and len(hold):
             # Every per-body array the kernel may write, saved for the held rows (the kernel
             # steps all B bodies; one that is held is simply put back afterwards).
             held = [(a, a[hold].copy()) for a in self._state_arrays()]
+        self._shield_cache = None
         if b >= PARALLEL_MIN_BATCH:
             _step_parallel(self.state, rows, min(b, CHUNKS_PER_THREAD * get_num_threads()))
         else:
@@ -1118,6 +1240,7 @@ class EpisodeBatch:
         if held is not None:
             for array, saved in held:
                 array[hold] = saved
+            self.shielded[hold] = False
         return StepOutput(
             self.out.obs.copy(), self.out.reward.copy(), self.flags[:, 0].copy(),
             self.flags[:, 1].copy(),
@@ -1145,14 +1268,50 @@ class EpisodeBatch:
         return _jets_allowed_of(self.state, np.atleast_1d(index))
 
     def action_masks(self, index=None) -> np.ndarray:
-        """Valid actions given the propellant left: (n, 13) for discrete, (n, 18) for
+        """Valid actions given the propellant left and, with the rate shield, the shield's
+        mask too (both must allow an action): (n, 13) for discrete, (n, 18) for
         multidiscrete (per-axis masks concatenated, the form sb3_contrib.MaskablePPO takes),
         of the bodies ``index`` (all by default)."""
         allowed = self.jets_allowed(index)
         if self.table.mode == "discrete":
-            return self.table.requested_jets[None, :] <= allowed[:, None]
-        ok = self._axis_jets[None, :] <= allowed[:, None]
-        return np.stack([np.ones_like(ok), ok, ok], axis=-1).reshape(allowed.size, 18)
+            mask = self.table.requested_jets[None, :] <= allowed[:, None]
+        else:
+            ok = self._axis_jets[None, :] <= allowed[:, None]
+            mask = np.stack([np.ones_like(ok), ok, ok], axis=-1).reshape(allowed.size, 18)
+        if self.shield is not None:
+            mask &= self.shield_masks(index)
+        return mask
+
+    def shield_masks(self, index=None) -> np.ndarray:
+        """The rate shield's mask alone before the next interval, of the bodies ``index``
+        (all by default): (n, 13) or (n, 18) bool, from each body's |H| = |I w| (N m s), |w|
+        (rad/s), the jets the propellant allows and the time left in its episode
+        (`shield.RateShield.masks`). Computed for every body at once and kept until the
+        next `step` or `reset` (the only calls that change the state it reads)."""
+        if self.shield is None:
+            raise ValueError("these episodes have no rate shield (params.rate_shield)")
+        if self._shield_cache is None:
+            w = self.w_true
+            h_norm = np.linalg.norm(np.einsum("bij,bj->bi", self.inertia, w), axis=1)
+            steps_left = np.maximum(self.params.max_steps - self.steps, 0)
+            self._shield_cache = self.shield.masks(
+                h_norm, np.linalg.norm(w, axis=1), self.jets_allowed(),
+                steps_left * self.params.decision_interval,
+            )  # fmt: skip
+        if index is None:
+            return self._shield_cache.copy()
+        return self._shield_cache[np.atleast_1d(np.asarray(index, dtype=np.int64))]
+
+    def actions_allowed(self, candidates, index=None) -> np.ndarray:
+        """Whether the propellant and the rate shield (if on) allow each of C candidate
+        actions ((C,) discrete, (C, 6) multidiscrete) for the bodies ``index`` (all by
+        default): (n, C) bool (a multidiscrete action is allowed if each axis's choice is)."""
+        mask = self.action_masks(index)
+        if self.table.mode == "discrete":
+            return mask[:, np.asarray(candidates, dtype=np.int64).reshape(-1)]
+        candidates = np.asarray(candidates, dtype=np.int64).reshape(-1, len(AXES))
+        columns = 3 * np.arange(len(AXES))[None, :] + candidates  # (C, 6)
+        return np.all(mask[:, columns], axis=2)
 
     def rank_deficient(self) -> np.ndarray:
         """Phi's numerical rank is below the parameter count (B,)."""
@@ -1180,6 +1339,8 @@ class EpisodeBatch:
             "rate_limit_exceeded": self.flags[at, 0],
             "action_mask": mask[0] if one else mask,
         }
+        if self.shield is not None:
+            info["shielded"] = self.shielded[at]
         if self.spec.estimate_com:
             info["eps_R"] = self.eps[at, 1]
         if self.spec.compensate_bias:

@@ -1,15 +1,43 @@
-"""The distribution that each episode's true plant is drawn from, around Table 2."""
+"""The distributions that each episode's true plant is drawn from: around Table 2
+(`PlantDistribution`), or the crew population (`population.CrewPopulation`)."""
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from massprops_env.core.params import MassProperties, check_physical_inertia
+from massprops_env.core.population import CrewPopulation
 
-PLANT_CHOICES = ("randomized", "nominal")
-"""An episode's plant: drawn from a `PlantDistribution`, or the nominal one."""
+PLANT_CHOICES = ("randomized", "nominal", "population")
+"""An episode's plant by name: drawn from a `PlantDistribution`, the nominal one, or drawn
+from the crew population (`crew_population`)."""
+
+
+@functools.lru_cache(maxsize=8)
+def crew_population(spread: float = 1.0) -> CrewPopulation:
+    """The crew population ``plant="population"`` flies: `CrewPopulation()` itself at
+    ``spread`` 1, else ``CrewPopulation().widened(spread)`` (every range scaled by ``spread``
+    about the nominal member; 1.5 gives the out-of-range plants).
+
+    One instance per spread and process: its certified bounds (`CrewPopulation.lambda_min`,
+    `CrewPopulation.com_bounds`, which the rate shield needs) take seconds and are cached on
+    the instance, so every env of a process computes them once. ValueError naming
+    ``population_spread`` for a spread below 1 or one that leaves no valid population.
+    """
+    if not (isinstance(spread, (int, float)) and math.isfinite(spread) and spread >= 1.0):
+        raise ValueError(f"population_spread={spread!r}: must be a finite number >= 1")
+    if spread == 1.0:
+        return CrewPopulation()
+    try:
+        return CrewPopulation().widened(float(spread))
+    except ValueError as error:
+        raise ValueError(
+            f"population_spread={spread!r}: the widened crew population is not valid ({error})"
+        ) from None
 
 
 def axis_angle_rotation(axis: np.ndarray, angle: float) -> np.ndarray:

@@ -128,6 +128,15 @@ class PlantEnvelope:
                 f"{self.com_hi.tolist()}"
             )
 
+    def covers(self, other: PlantEnvelope) -> bool:
+        """Whether every plant of ``other`` is one this envelope's guarantee holds for: its
+        lambda_min is at least this one's and its c.m. box lies inside this one's."""
+        return bool(
+            other.lambda_min >= self.lambda_min
+            and np.all(other.com_lo >= self.com_lo)
+            and np.all(other.com_hi <= self.com_hi)
+        )
+
     @property
     def com_vertices(self) -> np.ndarray:
         """The c.m. box's 8 vertices (8, 3), m."""
@@ -335,13 +344,21 @@ def shield_mask(
     return (per_body <= 0.0) | (per_body <= allowed[:, None])
 
 
+def _descending(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three columns of ``values`` (..., 3) in descending order, row by row: the values
+    np.sort gives, by a sorting network of minima and maxima (a tenth of its time here)."""
+    a, b, c = values[..., 0], values[..., 1], values[..., 2]
+    low, high = np.minimum(a, b), np.maximum(a, b)
+    return np.maximum(high, c), np.maximum(low, np.minimum(high, c)), np.minimum(low, c)
+
+
 def _fired_set_bound(couples: np.ndarray, translations: np.ndarray) -> np.ndarray:
     """The largest sum of part bounds over the part sets the jet-select rules can fire
     (at most 4 jets: two couples, one couple and two translations, or three translations),
     given each axis's largest allowed bound (B, 3) and (B, 3) (0: not allowed)."""
-    c = -np.sort(-couples, axis=1)
-    t = -np.sort(-translations, axis=1)
-    return np.maximum.reduce([c[:, 0] + c[:, 1], c[:, 0] + t[:, 0] + t[:, 1], t.sum(axis=1)])
+    c0, c1, _ = _descending(couples)
+    t0, t1, t2 = _descending(translations)
+    return np.maximum(np.maximum(c0 + c1, c0 + t0 + t1), t0 + t1 + t2)
 
 
 def multidiscrete_shield_mask(
@@ -400,3 +417,113 @@ def guaranteed_rate(
     (sqrt(lambda |w| |H|) + |m| duration) / lambda (module docstring, b, d and e)."""
     certificate = momentum_certificate(h_norm, lambda_min, rate_norm)
     return (certificate + np.asarray(moment_bound) * duration) / lambda_min
+
+
+COAST_ROW = 0
+"""The action-table row of a coast, in either action mode (action 0; all six choices "none")."""
+
+
+@dataclass(frozen=True, eq=False)
+class RateShield:
+    """The rate shield of one set of episodes: condition (S) of the module docstring before
+    every decision interval, for every plant of ``envelope``, with the commands' moment bounds
+    tabulated once (`build`).
+
+    Attributes:
+        envelope: the plants it protects.
+        mode: "discrete" (a mask of the 13 commands) or "multidiscrete" (the per-axis masks,
+            18 entries, `multidiscrete_shield_mask`).
+        bounds: |m|_max by [action row, jets allowed] (A, 5) in the discrete mode
+            (`command_moment_bounds`), by [axis, sign] (6, 2) in the multidiscrete one
+            (`axis_moment_bounds`), N m.
+        rate_limit: w_max, rad/s.
+        interval: dt, the decision interval, s.
+        horizon: the episode's length t_end, s: the disturbance is budgeted until then.
+        disturbance_torque: tau_max (`disturbance_torque_bound`), N m.
+    """
+
+    envelope: PlantEnvelope
+    mode: str
+    bounds: np.ndarray
+    rate_limit: float
+    interval: float
+    horizon: float
+    disturbance_torque: float
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("discrete", "multidiscrete"):
+            raise ValueError(f"mode must be 'discrete' or 'multidiscrete', got {self.mode!r}")
+        for name in ("rate_limit", "interval", "horizon"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        budget = self.envelope.lambda_min * self.rate_limit
+        drift = self.disturbance_torque * self.horizon
+        if not (math.isfinite(drift) and 0.0 <= drift < budget):
+            raise ValueError(
+                f"rate shield over {self.envelope.name!r}: the disturbance torques "
+                f"({self.disturbance_torque!r} N m for {self.horizon:g} s, {drift:.4g} N m s) "
+                f"could take a coasting body past the rate limit (lambda_min w_max = "
+                f"{budget:.4g} N m s): no command can be guaranteed"
+            )
+
+    @classmethod
+    def build(
+        cls,
+        model: SaferModel,
+        table: ActionTable,
+        plants,
+        errors: ErrorSources,
+        rate_limit: float,
+        interval: float,
+        horizon: float,
+    ) -> RateShield:
+        """The shield of episodes with jets ``model`` and ``table`` (its mode), on the plants
+        ``plants`` (anything `as_envelope` takes; ValueError naming them if they are not
+        provably positive definite), in a world with ``errors`` (the jets' errors widen the
+        moment bounds; the disturbance torques are budgeted until ``horizon``)."""
+        envelope = as_envelope(plants)
+        if table.mode == "discrete":
+            bounds = command_moment_bounds(model, table, envelope, errors)
+        else:
+            bounds = axis_moment_bounds(model, envelope, errors)
+        bounds.setflags(write=False)
+        return cls(envelope, table.mode, bounds, float(rate_limit), float(interval),
+                   float(horizon), disturbance_torque_bound(errors))  # fmt: skip
+
+    def masks(
+        self, h_norm: np.ndarray, rate_norm: np.ndarray, jets_allowed: np.ndarray,
+        time_left: np.ndarray,
+    ) -> np.ndarray:  # fmt: skip
+        """The commands (S) allows before an interval, (B, 13) or (B, 18) bool.
+
+        Args:
+            h_norm: |H| of each body at the interval's start (B,), N m s.
+            rate_norm: |w| of each body (B,), rad/s.
+            jets_allowed: jets the propellant allows each body (B,), 0-4 (only the discrete
+                mode's bounds depend on it; the multidiscrete ones assume every part fires).
+            time_left: t_end - t of each body (B,), s.
+        """
+        lam = self.envelope.lambda_min
+        torque = self.disturbance_torque
+        if self.mode == "discrete":
+            return shield_mask(h_norm, self.bounds, lam, self.rate_limit, self.interval,
+                               rate_norm=rate_norm, jets_allowed=jets_allowed,
+                               disturbance_torque=torque, time_left=time_left)  # fmt: skip
+        return multidiscrete_shield_mask(
+            h_norm, self.bounds, lam, self.rate_limit, self.interval, rate_norm=rate_norm,
+            disturbance_torque=torque, time_left=time_left,
+        )  # fmt: skip
+
+    def allows(self, masks: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Whether each body's action passes its mask (B,) bool: ``masks`` (B, 13) and
+        actions (B,) in the discrete mode; (B, 18) and (B, 6) in the multidiscrete one, where
+        an action passes if every axis's choice does."""
+        masks = np.asarray(masks, dtype=bool)
+        batch = masks.shape[0]
+        if self.mode == "discrete":
+            actions = np.asarray(actions, dtype=np.int64).reshape(batch)
+            return masks[np.arange(batch), actions]
+        actions = np.asarray(actions, dtype=np.int64).reshape(batch, len(AXES))
+        columns = 3 * np.arange(len(AXES))[None, :] + actions
+        return np.all(np.take_along_axis(masks, columns, axis=1), axis=1)

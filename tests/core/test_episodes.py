@@ -73,6 +73,10 @@ def test_the_return_is_a_function_of_the_final_cond_and_error():
         ({"rate_limit": 0.0}, "rate_limit=0.0: must be positive"),
         ({"jet_budget": -1.0}, "jet_budget=-1.0"),
         ({"n_substeps": 0}, "n_substeps=0"),
+        ({"plant": "population"}, 'population=None: must be given for plant="population"'),
+        ({"plant": "list"}, 'plant_list=.0 plants.: must hold at least one plant'),
+        ({"plant_list": ("table2",)}, "plant_list=.*must hold MassProperties only"),
+        ({"rate_shield": 1}, "rate_shield=1: must be true or false"),
     ],
 )
 def test_bad_params_name_the_field(overrides, message):
@@ -85,3 +89,35 @@ def test_bad_reward_params_name_the_field():
         RewardParams(error_floor_percent=200.0)
     with pytest.raises(ValueError, match="cond_weight=-1"):
         RewardParams(cond_weight=-1)
+
+
+def test_a_shield_over_a_population_that_is_not_positive_definite_is_refused_naming_it():
+    from massprops_env.core.params import MassProperties
+    from massprops_env.core.population import CrewPopulation
+
+    # A "Table 2" far lighter than the segment model: members that are not positive definite.
+    light = CrewPopulation(nominal=MassProperties(np.diag([3.0, 3.0, 2.0]), np.zeros(3)))
+    params = _params(plant="population", population=light, rate_shield=True)
+    with pytest.raises(ValueError, match=r"'crew population'.*not all positive definite"):
+        EpisodeBatch(params, 2)
+    EpisodeBatch(_params(plant="population", population=light), 2)  # no shield: no claim
+
+
+def test_the_shield_masks_from_the_simulated_bodys_momentum_and_rate():
+    from massprops_env.core.plants import crew_population
+    from massprops_env.core.shield import momentum_certificate
+
+    population = crew_population()
+    engine = EpisodeBatch(_params(plant="population", population=population, rate_shield=True,
+                                  jet_budget=500.0), 3)  # fmt: skip
+    engine.reset([0, 1, 2], [np.random.default_rng(s) for s in range(3)])
+    for _ in range(8):
+        engine.step(np.array([1, 3, 5]))  # roll, pitch, yaw couples
+    lam, limit = engine.shield.envelope.lambda_min, engine.rate_limit
+    h = np.linalg.norm(np.einsum("bij,bj->bi", engine.inertia, engine.w_true), axis=1)
+    certificate = momentum_certificate(h, lam, np.linalg.norm(engine.w_true, axis=1))
+    couples = engine.shield.bounds[1:7, 4]  # all jets allowed
+    expected = certificate[:, None] + couples[None, :] * 1.0 <= lam * limit
+    np.testing.assert_array_equal(engine.shield_masks()[:, 1:7], expected)
+    assert engine.shield_masks()[:, 0].all()  # coasting is always allowed
+    assert not expected.all() and expected.any()  # spun up to where it matters

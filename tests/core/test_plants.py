@@ -60,3 +60,17 @@ def test_rotation_is_orthonormal():
 def test_bad_distribution_is_named(kwargs, message):
     with pytest.raises(ValueError, match=message):
         PlantDistribution(NOMINAL, **kwargs)
+
+
+def test_the_crew_population_of_a_spread_is_made_once_and_widened():
+    from massprops_env.core.plants import crew_population
+    from massprops_env.core.population import CrewPopulation
+
+    assert crew_population(1.0) is crew_population(1.0)
+    assert crew_population(1.0).stature_range == CrewPopulation().stature_range
+    wide = crew_population(1.5)
+    assert wide.stature_range == CrewPopulation().widened(1.5).stature_range
+    assert wide.stature_range[0] < CrewPopulation().stature_range[0]
+    for spread in (0.99, float("nan")):
+        with pytest.raises(ValueError, match="population_spread"):
+            crew_population(spread)

@@ -11,7 +11,10 @@ from massprops_env.core.plants import PlantDistribution
 from massprops_env.core.population import CrewPopulation
 from massprops_env.core.safer import COMMAND_NAMES, TABLE1_CM_MOMENTS, SaferModel
 from massprops_env.core.shield import (
+    COAST_ROW,
     PlantEnvelope,
+    RateShield,
+    _fired_set_bound,
     as_envelope,
     axis_moment_bounds,
     command_moment_bounds,
@@ -348,3 +351,68 @@ def test_bad_shield_arguments_are_named():
         PlantEnvelope.from_plants([])
     with pytest.raises(ValueError, match="com_lo"):
         PlantEnvelope("box", 10.0, np.ones(3), np.zeros(3))
+
+
+def test_the_fired_set_bound_is_the_largest_sum_over_the_sets_the_rules_fire():
+    """Against a brute force over every part set of at most 4 jets (couples 2, translations
+    1), with ties and zeros (not allowed) among the bounds."""
+    import itertools
+
+    rng = np.random.default_rng(12)
+    couples = rng.choice([0.0, 1.5, 2.9, 3.0], size=(400, 3))
+    translations = rng.choice([0.0, 0.7, 1.2, 1.2], size=(400, 3))
+    parts = [(2, c) for c in range(3)] + [(1, 3 + t) for t in range(3)]
+    values = np.concatenate([couples, translations], axis=1)
+    brute = np.zeros(400)
+    for size in range(1, 5):
+        for chosen in itertools.combinations(parts, size):
+            if sum(jets for jets, _ in chosen) <= 4:
+                brute = np.maximum(brute, values[:, [i for _, i in chosen]].sum(axis=1))
+    np.testing.assert_allclose(_fired_set_bound(couples, translations), brute, rtol=1e-15)
+
+
+def test_the_engines_shield_is_the_functions_of_this_module():
+    jets = ErrorSources(thrust_error=0.05, aerodynamic_torque=1e-3)
+    shield = RateShield.build(MODEL, TABLE, POPULATION, jets, RATE_LIMIT, 1.0, 60.0)
+    np.testing.assert_array_equal(shield.bounds, command_moment_bounds(MODEL, TABLE, ENVELOPE,
+                                                                       jets))  # fmt: skip
+    rng = np.random.default_rng(13)
+    h, w = rng.uniform(0, 12, 50), rng.uniform(0, 0.8, 50)
+    allowed, left = rng.integers(0, 5, 50), rng.uniform(0, 60, 50)
+    masks = shield.masks(h, w, allowed, left)
+    np.testing.assert_array_equal(masks, shield_mask(
+        h, shield.bounds, ENVELOPE.lambda_min, RATE_LIMIT, 1.0, rate_norm=w,
+        jets_allowed=allowed, disturbance_torque=1e-3, time_left=left))  # fmt: skip
+    actions = rng.integers(0, 13, 50)
+    np.testing.assert_array_equal(shield.allows(masks, actions), masks[np.arange(50), actions])
+    assert COAST_ROW == 0 and TABLE.n_jets[COAST_ROW].max() == 0
+
+
+def test_a_multidiscrete_action_passes_the_shield_only_if_every_choice_does():
+    table = build_action_table("multidiscrete", MODEL)
+    shield = RateShield.build(MODEL, table, ENVELOPE, ErrorSources(), RATE_LIMIT, 1.0, 60.0)
+    assert shield.bounds.shape == (6, 2)
+    assert table.n_jets[COAST_ROW].max() == 0
+    rng = np.random.default_rng(14)
+    masks = shield.masks(rng.uniform(0, 12.5, 200), rng.uniform(0, 1.0, 200), np.full(200, 4),
+                         np.zeros(200))  # fmt: skip
+    actions = rng.integers(0, 3, (200, 6))
+    per_axis = masks.reshape(200, 6, 3)[np.arange(200)[:, None], np.arange(6), actions]
+    np.testing.assert_array_equal(shield.allows(masks, actions), per_axis.all(axis=1))
+    assert 0 < shield.allows(masks, actions).sum() < 200
+
+
+def test_an_envelope_covers_the_plants_inside_it_only():
+    assert ENVELOPE.covers(ENVELOPE)
+    assert ENVELOPE.covers(as_envelope(MODEL.nominal))  # Table 2 is in the population
+    assert ENVELOPE.covers(as_envelope(PlantDistribution(MODEL.nominal)))
+    smallest = dict(POPULATION.extreme_plants())["smallest-moment"]
+    assert not as_envelope(PlantDistribution(MODEL.nominal)).covers(as_envelope(smallest))
+    shifted = PlantEnvelope("shifted", 20.0, ENVELOPE.com_lo, ENVELOPE.com_hi + 0.01)
+    assert not ENVELOPE.covers(shifted)
+
+
+def test_a_disturbance_that_alone_passes_the_limit_is_refused():
+    with pytest.raises(ValueError, match="disturbance torques"):
+        RateShield.build(MODEL, TABLE, ENVELOPE, ErrorSources(aerodynamic_torque=0.25),
+                         RATE_LIMIT, 1.0, 60.0)  # fmt: skip
