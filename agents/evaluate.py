@@ -6,6 +6,13 @@ START + i, which fixes its plant (drawn from the env's distribution) and all its
 so every policy meets exactly the same plants and noise. The triple spin-up is always
 evaluated: every policy's median eps(I) is reported as a ratio to it.
 
+The plants are the env's ``plant`` (``massprops evaluate --plants``): drawn around Table 2,
+Table 2 itself, drawn from the crew population (with its spread), or a plant file's K plants,
+env i flying plant i mod K (`agents.rollout.evaluation_plants`). With the env's
+``rate_shield`` (``--rate-shield``) every policy is flown shielded; the tables give each
+policy's rate-limit violations and, with the shield, how many of its actions the shield flew
+as coasts (``shielded_actions``, over all its episodes).
+
 Policies: a trained model (a .zip, or a run folder: its best_model.zip, else final_model.zip;
 the run's env config is used; an RLlib run folder or checkpoint from ``massprops train
 --trainer rllib``, which needs the rllib extra), "single", "triple", "thrusting" (the
@@ -48,7 +55,8 @@ KNOWN_NAMES = SCRIPTED + SIMPLE + PLANNERS
 REFERENCE = "triple"
 RESULT_KEYS = (
     "eps_I_median", "eps_I_mean", "eps_I_p10", "eps_I_p90", "eps_R_median", "cond_median",
-    "jet_seconds_mean", "peak_rate_deg_s", "rate_violations", "ratio_to_triple",
+    "jet_seconds_mean", "peak_rate_deg_s", "rate_violations", "shielded_actions",
+    "ratio_to_triple",
 )  # fmt: skip
 
 
@@ -164,6 +172,9 @@ class PolicyResult:
             "jet_seconds_mean": float(np.mean(r.jet_seconds)),
             "peak_rate_deg_s": float(np.max(r.peak_rate_deg_s)),
             "rate_violations": int(np.sum(r.rate_violation)),
+            "shielded_actions": (
+                None if r.shielded_actions is None else int(np.sum(r.shielded_actions))
+            ),
             "ratio_to_triple": float(median / reference_median),
         }
 
@@ -291,14 +302,21 @@ def ray_gather(refs: list, on_done: Callable[[int, Any], None]) -> list:
 NEUTRAL_FIELDS = ("reward_mode", "track_information", "record_episode")
 """Env kwargs that change neither the plants, the dynamics nor what a policy observes: a
 policy trained with other values is evaluated on the same episodes."""
+PLANT_FIELDS = (
+    "plant", "population_spread", "moment_spread", "axis_tilt_deg", "com_offset_m",
+    "rate_shield",
+)  # fmt: skip
+"""Env kwargs that choose the plants and the rate shield but not what a policy observes: a
+policy may be flown on other plants than it was trained on, shielded or not (``--plants``,
+``--rate-shield``)."""
 
 
 def _episodes_of(kwargs: dict[str, Any]) -> EnvConfig:
-    """The env config with the `NEUTRAL_FIELDS` and the true plant's errors (`ERROR_FIELDS`:
-    a policy may be flown in another world than it was trained in, which is what the
-    robustness evaluation does) at their defaults."""
+    """The env config with the `NEUTRAL_FIELDS`, the `PLANT_FIELDS` and the true plant's
+    errors (`ERROR_FIELDS`: a policy may be flown in another world than it was trained in,
+    which is what the robustness evaluation does) at their defaults."""
     config = EnvConfig(**_tupled(kwargs))
-    reset = NEUTRAL_FIELDS + ERROR_FIELDS
+    reset = NEUTRAL_FIELDS + PLANT_FIELDS + ERROR_FIELDS
     return dataclasses.replace(config, **{f: getattr(EnvConfig(), f) for f in reset})
 
 
@@ -332,9 +350,12 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
     """The comparison table (plain text, or Markdown); with estimators, the information
     table after it (`format_information_table`)."""
     full = any(p["eps_R_median"] is not None for p in summary["policies"].values())
+    shield = any(p.get("shielded_actions") is not None for p in summary["policies"].values())
     headers = ["policy", "ε(I) median %", "mean", "p10", "p90"]
     headers += ["ε(R) median %"] if full else []
-    headers += ["cond median", "jet-s mean", "peak deg/s", "rate viol.", "ε(I) / triple"]
+    headers += ["cond median", "jet-s mean", "peak deg/s", "rate viol."]
+    headers += ["shielded"] if shield else []
+    headers += ["ε(I) / triple"]
     rows = []
     for name, p in summary["policies"].items():
         row = [
@@ -346,13 +367,19 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
         ]
         row += [_g(p["eps_R_median"])] if full else []
         row += [_g(p["cond_median"]), f"{p['jet_seconds_mean']:.1f}", f"{p['peak_rate_deg_s']:.1f}"]
-        row += [str(p["rate_violations"]), f"{p['ratio_to_triple']:.3f}"]
+        row += [str(p["rate_violations"])]
+        row += [str(p["shielded_actions"])] if shield else []
+        row += [f"{p['ratio_to_triple']:.3f}"]
         rows.append(row)
     start, count = summary["seeds"]
     footer = (
         f"{summary['env_id']}: {count} held-out plants and noise seeds "
         f"{start}..{start + count - 1}, the same for every policy"
     )
+    if shield:
+        footer += (
+            "; rate shield on: 'shielded' counts the actions it flew as coasts (all episodes)"
+        )
     table = _render(headers, rows, markdown, None if markdown else footer)
     if "estimators" in next(iter(summary["policies"].values())):
         table += "\n\n" + format_information_table(summary, markdown)

@@ -4,7 +4,11 @@ Every policy evaluated here acts on a `SaferVectorEnv`: ``reset(env)`` at the st
 episodes, then ``act(obs, env)`` each step, returning one action per env. Most policies look
 only at ``obs``; model-based ones (the greedy planner) may read the env's estimator state.
 All policies in one evaluation see the same plants and the same gyro noise, because the
-vector env is reset with the same seeds for each (env i gets seed start + i).
+vector env is reset with the same seeds for each (env i gets seed start + i). With a plant
+file (the env's ``plant``), env i flies the file's plant i mod K instead of a drawn one.
+
+With the rate shield on, a policy's action that the shield masks is flown as a coast (the
+scripted maneuvers and the open-loop plans send theirs regardless); `rollout` counts them.
 """
 
 from __future__ import annotations
@@ -110,6 +114,8 @@ class EpisodeResults:
         crlb_I, crlb_R: final Cramér–Rao bounds, percent (None unless the env tracks the
             information; crlb_R also None in the inertia env).
         recordings: each env's first episode (`EpisodeRecording`), if the env records them.
+        shielded_actions: how many of the episode's actions the rate shield replaced by a
+            coast (None without the shield).
     """
 
     eps_I: np.ndarray
@@ -123,13 +129,26 @@ class EpisodeResults:
     crlb_I: np.ndarray | None = None
     crlb_R: np.ndarray | None = None
     recordings: list | None = None
+    shielded_actions: np.ndarray | None = None
+
+
+def evaluation_plants(env: SaferVectorEnv) -> list | None:
+    """The reset option ``plant`` of an evaluation: with a plant file (K plants) env i flies
+    plant i mod K; None otherwise (each env draws its plant from its seed)."""
+    plants = env.engine.plant_list
+    if not plants:
+        return None
+    return [plants[i % len(plants)] for i in range(env.num_envs)]
 
 
 def rollout(policy: Policy, env: SaferVectorEnv, seed: int, trace_env: int = 0) -> EpisodeResults:
-    """Run one episode in every env of ``env`` (reset with ``seed``) under ``policy``."""
+    """Run one episode in every env of ``env`` (reset with ``seed``; a plant file's plants
+    by `evaluation_plants`) under ``policy``."""
     n = env.num_envs
-    obs, info = env.reset(seed=seed)
+    plants = evaluation_plants(env)
+    obs, info = env.reset(seed=seed, options=None if plants is None else {"plant": plants})
     policy.reset(env)
+    shielded = np.zeros(n, dtype=np.int64) if "shielded" in info else None
     finished = np.zeros(n, dtype=bool)
     final: dict[str, np.ndarray] = {}
     steps = np.zeros(n, dtype=np.int64)
@@ -153,6 +172,8 @@ def rollout(policy: Policy, env: SaferVectorEnv, seed: int, trace_env: int = 0) 
             trace["fired"].append(tuple(fired))
             trace["cond"].append(float(record["cond"][trace_env]))
             trace["eps_I"].append(float(record["eps_I"][trace_env]))
+        if shielded is not None:  # an ending step's flag is in its last info
+            shielded += live & np.where(ended, source["shielded"], info["shielded"])
         new = ended & live
         for key in (
             "eps_I",
@@ -181,4 +202,5 @@ def rollout(policy: Policy, env: SaferVectorEnv, seed: int, trace_env: int = 0) 
         crlb_I=final.get("crlb_I"),
         crlb_R=final.get("crlb_R"),
         recordings=list(final["recording"]) if "recording" in final else None,
+        shielded_actions=shielded,
     )

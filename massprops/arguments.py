@@ -8,6 +8,8 @@ One spelling per idea:
 - ``--out DIR``: the command's output folder; ``--json PATH``: its summary as JSON;
 - ``--processes N``; ``--ray`` (a switch) with ``--address HOST:PORT``;
 - ``--env-config NAME|FILE`` and ``--env-kwarg KEY=VALUE``: the env (`add_env_arguments`);
+- ``--plants randomized|nominal|population[:SPREAD]|FILE`` and ``--rate-shield``: the plants
+  an evaluation flies and the rate shield (`add_plant_arguments`);
 - ``--quiet``: no progress on stderr; ``--resume``: continue a run from its folder.
 
 Bad input is an argparse error (exit code 2) naming the flag, before any work starts.
@@ -285,6 +287,88 @@ def env_config(text: str) -> EnvOverlay:
     return EnvOverlay(path, data.get("env_id"), dict(data.get("env_kwargs") or {}))
 
 
+@dataclass(frozen=True)
+class PlantChoice:
+    """What ``--plants`` asks for: the env's ``plant`` and, for the population, its
+    ``population_spread`` (None: left as the env has it)."""
+
+    plant: str
+    population_spread: float | None = None
+
+    def kwargs(self) -> dict[str, Any]:
+        """The env kwargs it sets."""
+        out: dict[str, Any] = {"plant": self.plant}
+        if self.population_spread is not None:
+            out["population_spread"] = self.population_spread
+        return out
+
+
+PLANTS_FORMS = "randomized, nominal, population, population:SPREAD or a plant file (YAML)"
+
+
+def plants_choice(text: str) -> PlantChoice:
+    """argparse type of ``--plants``: ``randomized`` (around Table 2), ``nominal`` (Table 2),
+    ``population`` (the crew population; ``population:SPREAD`` widens every range by SPREAD
+    >= 1 about the nominal member, 1.5 for the out-of-range plants), or the path of a plant
+    file (`massprops_env.plant_files`, read and checked here: a bad file is the loader's
+    error, naming the plant and the problem)."""
+    from massprops_env.core.plants import PLANT_CHOICES
+    from massprops_env.plant_files import load_plants
+
+    name, colon, spread = str(text).partition(":")
+    if name == "population":
+        if not colon:
+            return PlantChoice("population", 1.0)
+        try:
+            value = float(spread)
+        except ValueError:
+            value = float("nan")
+        if not value >= 1.0:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: the population's spread must be a number >= 1 (population:1.5)"
+            )
+        return PlantChoice("population", value)
+    if text in PLANT_CHOICES:
+        return PlantChoice(text)
+    path = Path(text)
+    if path.suffix.lower() not in (".yaml", ".yml") and not path.is_file():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected {PLANTS_FORMS}")
+    try:
+        load_plants(path)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return PlantChoice(str(path))
+
+
+def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--plants`` (`plants_choice`) and ``--rate-shield`` / ``--no-rate-shield``; both go
+    over the env's kwargs in `resolve_env`."""
+    parser.add_argument(
+        "--plants", type=plants_choice, metavar="randomized|nominal|population[:SPREAD]|FILE",
+        help="the plants every policy flies: randomized (around Table 2), nominal (Table 2), "
+        "population (the crew population; population:1.5 widens every range 1.5x about its "
+        "nominal member: the out-of-range plants), or a plant file FILE.yaml of K plants "
+        "(seed START+i flies plant i mod K); default: the env's",
+    )  # fmt: skip
+    parser.add_argument(
+        "--rate-shield", action=argparse.BooleanOptionalAction, default=None,
+        help="fly every policy with the rate shield on (a command that could take any of the "
+        "plants past the rate limit is flown as a coast, and counted) or off; default: the "
+        "env's",
+    )  # fmt: skip
+
+
+def plant_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The env kwargs ``--plants`` and ``--rate-shield`` set (none if not given)."""
+    out: dict[str, Any] = {}
+    choice: PlantChoice | None = getattr(args, "plants", None)
+    if choice is not None:
+        out.update(choice.kwargs())
+    if getattr(args, "rate_shield", None) is not None:
+        out["rate_shield"] = bool(args.rate_shield)
+    return out
+
+
 def add_env_arguments(parser: argparse.ArgumentParser, default_env: str) -> None:
     """``--env-id``, ``--env-config NAME|FILE`` and ``--env-kwarg KEY=VALUE`` (repeatable)."""
     from massprops_env.config import ENV_DEFAULTS
@@ -312,8 +396,8 @@ def resolve_env(
 ) -> tuple[str, dict[str, Any]]:
     """The env a command runs on: ``--env-id``, else ``--env-config``'s id, else ``base_id``;
     its kwargs are ``base_kwargs`` (if the id is ``base_id``; else the id's defaults) with the
-    env config's kwargs and then ``--env-kwarg`` over them. Argparse errors name a conflict
-    or a bad value."""
+    env config's kwargs, then ``--env-kwarg``, then ``--plants`` and ``--rate-shield`` (if
+    the command has them) over them. Argparse errors name a conflict or a bad value."""
     from massprops_env.config import ENV_DEFAULTS, EnvConfig
 
     overlay: EnvOverlay | None = args.env_config
@@ -326,7 +410,10 @@ def resolve_env(
     env_id = args.env_id or file_id or base_id
     base = base_kwargs if (env_id == base_id and base_kwargs is not None) else None
     base = base if base is not None else ENV_DEFAULTS[env_id].as_kwargs()
-    overrides = {**(overlay.kwargs if overlay is not None else {}), **dict(args.env_kwarg)}
+    overrides = {
+        **(overlay.kwargs if overlay is not None else {}), **dict(args.env_kwarg),
+        **plant_overrides(args),
+    }  # fmt: skip
     try:
         return env_id, EnvConfig.from_kwargs(base, **overrides).as_kwargs()
     except (TypeError, ValueError) as error:

@@ -10,6 +10,7 @@ from massprops.arguments import (
     add_env_arguments,
     add_json,
     add_out,
+    add_plant_arguments,
     add_processes,
     add_quiet,
     add_ray,
@@ -41,6 +42,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help=f"{', '.join(KNOWN_NAMES)}, a model .zip or run folder, or an openloop plan .json",
     )
     add_env_arguments(parser, "the trained model's, else the inertia env")
+    add_plant_arguments(parser)
     add_seeds(parser, DEFAULT_SEEDS, "held-out plants and noise")
     add_json(parser, "also write the summary as JSON")
     add_out(parser, "write evaluation.json/.csv/.md and the plots into DIR")

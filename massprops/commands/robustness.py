@@ -18,6 +18,7 @@ from massprops.arguments import (
     add_env_arguments,
     add_json,
     add_out,
+    add_plant_arguments,
     add_processes,
     add_quiet,
     add_ray,
@@ -51,6 +52,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         "evaluate', model .zip or run folders",
     )
     add_env_arguments(parser, "the trained policies', else the inertia env")
+    add_plant_arguments(parser)
     parser.add_argument(
         "--sources", metavar="NAMES",
         help=f"error worlds, comma-separated (default: all: {', '.join(SOURCES)})",
@@ -118,7 +120,10 @@ def _settings(parser, args, stored: dict | None):
         seeds = args.seeds
     else:
         seeds = tuple(stored["seeds"]) if stored else seed_range(DEFAULT_SEEDS)
-    env_given = args.env_id is not None or args.env_config is not None or args.env_kwarg
+    env_given = (
+        args.env_id is not None or args.env_config is not None or args.env_kwarg
+        or args.plants is not None or args.rate_shield is not None
+    )  # fmt: skip
     if stored is not None and not env_given:
         env_id, env_kwargs = stored["env_id"], stored["env_kwargs"]
     else:

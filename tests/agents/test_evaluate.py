@@ -82,3 +82,49 @@ def test_progress_is_reported_per_policy_in_every_mode():
     )  # fmt: skip
     assert [c[0] for c in calls] == [0, 1, 2, 3] and {c[2] for c in calls[1:]} == set(results)
     assert list(parallel) == list(results)  # in the order asked, whatever order they finish
+
+
+# ---------------------------------------------------------------- plants and the rate shield
+
+EXAMPLE_PLANTS = "configs/plants/example.yaml"
+
+
+def test_a_plant_file_gives_env_i_its_plant_i_mod_k():
+    from agents.rollout import CoastPolicy, evaluation_plants, rollout
+    from massprops_env.plant_files import load_plants
+    from massprops_env.vector_env import SaferVectorEnv
+
+    plants = load_plants(EXAMPLE_PLANTS)
+    env = SaferVectorEnv(num_envs=7, plant=EXAMPLE_PLANTS, record_episode=True,
+                         autoreset_mode="SameStep")  # fmt: skip
+    for i, plant in enumerate(evaluation_plants(env)):
+        np.testing.assert_array_equal(plant.inertia, plants[i % 3].inertia)
+    results = rollout(CoastPolicy(), env, seed=100000)
+    for i, recording in enumerate(results.recordings):
+        np.testing.assert_array_equal(recording.inertia, plants[i % 3].inertia)
+        np.testing.assert_array_equal(recording.com, plants[i % 3].com)
+    assert evaluation_plants(SaferVectorEnv(num_envs=2)) is None  # drawn from the seeds
+    assert results.shielded_actions is None
+
+
+def test_the_shield_holds_every_policy_to_the_limit_and_the_tables_count_it():
+    # A 30 deg/s limit: the triple spin-up (40 deg/s on Table 2) passes it unshielded.
+    kwargs = {**INERTIA, "plant": "population", "rate_limit_deg_s": 30.0}
+    seeds = (100000, 8)
+    names = ["random", "thrusting"]
+    plain = summarize(evaluate_policies(names, INERTIA_ENV_ID, kwargs, seeds), INERTIA_ENV_ID,
+                      seeds)["policies"]  # fmt: skip
+    shielded = summarize(
+        evaluate_policies(names, INERTIA_ENV_ID, {**kwargs, "rate_shield": True}, seeds),
+        INERTIA_ENV_ID, seeds,
+    )["policies"]  # fmt: skip
+    assert plain["triple"]["rate_violations"] > 0 and plain["triple"]["shielded_actions"] is None
+    for name, entry in shielded.items():
+        assert entry["rate_violations"] == 0 and entry["peak_rate_deg_s"] <= 30.0, name
+    assert shielded["triple"]["shielded_actions"] > 0
+    from agents.evaluate import format_table
+
+    table = format_table({"env_id": INERTIA_ENV_ID, "seeds": list(seeds),
+                          "policies": shielded})  # fmt: skip
+    assert "shielded" in table.splitlines()[0] and "shielded" not in format_table(
+        {"env_id": INERTIA_ENV_ID, "seeds": list(seeds), "policies": plain}).splitlines()[0]

@@ -9,10 +9,12 @@ from massprops.arguments import (
     add_deprecated,
     add_deprecated_switch,
     add_env_arguments,
+    add_plant_arguments,
     command_line,
     env_config,
     looks_like_ray_address,
     parse_seed_range,
+    plants_choice,
     resolve_env,
     split_legacy_ray_address,
 )
@@ -94,3 +96,27 @@ def test_the_recorded_command_holds_paths_relative_to_the_working_directory(tmp_
     assert text == (
         "massprops train default --out runs/a --json=runs/a/s.json --resume /elsewhere/runs/b"
     )
+
+
+def test_the_plants_flag_sets_the_plant_and_the_spread_over_the_env_kwargs():
+    assert plants_choice("population").kwargs() == {"plant": "population",
+                                                    "population_spread": 1.0}  # fmt: skip
+    assert plants_choice("population:1.5").kwargs() == {"plant": "population",
+                                                        "population_spread": 1.5}  # fmt: skip
+    assert plants_choice("nominal").kwargs() == {"plant": "nominal"}
+    assert plants_choice("configs/plants/example.yaml").plant == "configs/plants/example.yaml"
+    for bad in ("population:x", "population:0.9", "populaton"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            plants_choice(bad)
+    parser = argparse.ArgumentParser(prog="demo")
+    add_env_arguments(parser, "the inertia env")
+    add_plant_arguments(parser)
+    args = parser.parse_args(["--env-kwarg", "plant=nominal", "--plants", "population:2",
+                              "--rate-shield"])  # fmt: skip
+    _, kwargs = resolve_env(parser, args, "MassProps/SaferInertia-v0", {"rate_shield": False})
+    assert kwargs["plant"] == "population" and kwargs["population_spread"] == 2.0
+    assert kwargs["rate_shield"] is True  # the flag over the base
+    args = parser.parse_args(["--no-rate-shield"])
+    _, kwargs = resolve_env(parser, args, "MassProps/SaferInertia-v0",
+                            {"rate_shield": True, "plant": "population"})  # fmt: skip
+    assert kwargs["rate_shield"] is False and kwargs["plant"] == "population"

@@ -127,3 +127,45 @@ def test_two_policies_of_the_same_name_are_refused(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main([str(tmp_path / "a" / "run"), str(tmp_path / "b" / "run"), "--seeds", "0:2"])
     assert "two policies would be reported as 'run'" in capsys.readouterr().err
+
+
+def test_plants_and_the_rate_shield_by_flag(tmp_path, capsys):
+    plants = "configs/plants/example.yaml"
+    assert main(["single", "--seeds", "0:3", "--plants", plants, "--rate-shield", "--quiet",
+                 "--json", str(tmp_path / "file.json")]) == 0  # fmt: skip
+    policies = json.loads((tmp_path / "file.json").read_text())["policies"]
+    assert all(p["shielded_actions"] is not None for p in policies.values())
+    assert "shielded" in capsys.readouterr().out
+    assert main(["single", "--seeds", "0:3", "--plants", "population:1.5", "--quiet",
+                 "--json", str(tmp_path / "wide.json")]) == 0  # fmt: skip
+    assert main(["single", "--seeds", "0:3", "--plants", "population", "--quiet",
+                 "--json", str(tmp_path / "population.json")]) == 0  # fmt: skip
+    wide, population = (json.loads((tmp_path / f"{n}.json").read_text())["policies"]
+                        for n in ("wide", "population"))  # fmt: skip
+    assert wide["single"]["shielded_actions"] is None
+    assert wide["single"]["eps_I_median"] != population["single"]["eps_I_median"]
+
+
+@pytest.mark.parametrize(
+    ("plants", "message"),
+    [
+        ("asym.yaml", r"plant 0 \('crooked'\): inertia must be symmetric"),
+        ("missing.yaml", "cannot be read"),
+        ("population:0.5", "spread must be a number >= 1"),
+        ("crew", "expected randomized, nominal, population"),
+    ],
+)
+def test_a_bad_plants_flag_is_refused_before_any_work(tmp_path, capsys, plants, message):
+    (tmp_path / "asym.yaml").write_text(
+        "plants:\n  - name: crooked\n    inertia: [[50, 3, 0], [0, 52, 0], [0, 0, 20]]\n"
+        "    com: [0, 0, 0]\n"
+    )
+    out = tmp_path / "out"
+    path = str(tmp_path / plants) if plants.endswith(".yaml") else plants
+    with pytest.raises(SystemExit) as exit_info:
+        main(["single", "--plants", path, "--out", str(out)])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --plants" in err and err.count("error") == 1
+    assert __import__("re").search(message, err)
+    assert not out.exists()  # nothing ran

@@ -183,3 +183,19 @@ def test_ray_tasks_give_the_numbers_of_a_serial_run(tmp_path, monkeypatch, capsy
         (tmp_path / name / "robustness.json").read_text() for name in ("serial", "ray")
     )
     assert serial == on_ray and len(json.loads(on_ray)["rows"]) == 2 * 2 * 2
+
+
+def test_plants_and_the_rate_shield_reach_every_world(tmp_path, capsys):
+    plants = "configs/plants/example.yaml"
+    out = tmp_path / "run"
+    assert main(["triple", "--seeds", "0:3", "--sources", "aero_drag", "--estimators", "lse",
+                 "--plants", plants, "--rate-shield", "--out", str(out), "--quiet"]) == 0
+    settings = json.loads((out / "massprops.json").read_text())["settings"]
+    assert settings["env_kwargs"]["plant"] == plants and settings["env_kwargs"]["rate_shield"]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("plants:\n  - inertia: [[1, 0, 0], [0, 1, 0], [0, 0, 5]]\n    com: [0, 0, 0]\n")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["triple", "--plants", str(bad), "--out", str(tmp_path / "never")])
+    assert exit_info.value.code == 2
+    assert "triangle inequality" in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
