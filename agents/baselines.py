@@ -90,14 +90,16 @@ Cramér–Rao bound of the data (A-optimal design: what an efficient estimator c
 
 
 def evaluate_sequences(
-    env: SaferVectorEnv, seeds, actions: np.ndarray, rate_margin: float = 1.0, objective="lse"
-) -> np.ndarray:
+    env: SaferVectorEnv, seeds, actions: np.ndarray, rate_margin: float = 1.0, objective="lse",
+    shielded: np.ndarray | None = None,
+) -> np.ndarray:  # fmt: skip
     """Replay open-loop ``actions`` (N, T) or (N, T, 6) in ``env`` reset with ``seeds`` (N).
 
     Returns each env's `final_scores` of its first episode (N,), an episode whose peak |w|
     exceeded ``rate_margin`` x the rate limit counting as violated. With ``objective="crlb"``
     the scores are of the final bounds (``crlb_I``, ``crlb_R``: the env must track the
-    information) instead of the errors.
+    information) instead of the errors. With the env's rate shield, ``shielded`` (N, T) bool,
+    if given, receives which of each episode's actions the shield flew as coasts.
     """
     keys = ("eps_I", "eps_R") if objective == "lse" else ("crlb_I", "crlb_R")
     n, steps = env.num_envs, env.config.max_episode_steps
@@ -107,8 +109,14 @@ def evaluate_sequences(
     done = np.zeros(n, dtype=bool)
     eps_i, eps_r, violated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
     limit = rate_margin * env.config.rate_limit_deg_s
+    if shielded is not None:
+        shielded[:] = False
     for t in range(steps):
         _, _, terminated, truncated, info = env.step(actions[:, t])
+        if shielded is not None and "shielded" in info:  # an ending step's is in final_info
+            last = info["final_info"] if "final_info" in info else info
+            flags = np.where(terminated | truncated, last["shielded"], info["shielded"])
+            shielded[:, t] = flags & ~done
         ended = (terminated | truncated) & ~done
         if ended.any():
             final = info["final_info"]
@@ -248,9 +256,15 @@ def optimize_openloop(
     ``plant_seed_base + j % n_plants``). A timeline's objective is the median over the plants
     of `final_scores` (log10 final error; an episode whose peak |w| passed ``rate_margin`` x
     the rate limit counts as the error cap, so that the plan keeps a margin on plants it has
-    not seen). Since the evaluation is deterministic, the ``elite`` best timelines seen so
-    far are kept across generations, and the distribution moves to their action
-    frequencies, ``p <- (1 - smoothing) p + smoothing f_elite``, floored at ``min_prob``.
+    not seen). The training plants are the env's (``plant``: around Table 2, the crew
+    population, a plant file's). With the env's rate shield the timelines are flown shielded,
+    and a command the shield flew as a coast on every training plant becomes a coast in the
+    timeline before it is ranked (the same episodes, so the same score): the elite then
+    learns the coasts the shield imposes, and a plan asks for no firing that none of its
+    training plants could take. Since the evaluation is deterministic, the ``elite`` best
+    timelines seen so far are kept across generations, and the distribution moves to their
+    action frequencies, ``p <- (1 - smoothing) p + smoothing f_elite``, floored at
+    ``min_prob``.
     The env enforces the propellant budget (firings it cannot pay are refused), so any
     timeline is feasible.
 
@@ -303,6 +317,7 @@ def optimize_openloop(
     )
     config = env.config
     steps = config.max_episode_steps
+    shield = config.rate_shield
     dims, choices = _choice_shape(config)
     if not 0.0 <= min_prob < 1.0 / choices:
         raise ValueError(f"min_prob={min_prob!r}: must lie in [0, {1.0 / choices:g})")
@@ -321,9 +336,12 @@ def optimize_openloop(
         candidates = np.minimum((u > cdf[None]).sum(axis=-1), choices - 1)
         replay = np.repeat(candidates, n_plants, axis=0)
         replay = replay[:, :, 0] if config.action_mode == "discrete" else replay
-        per_env = evaluate_sequences(env, env_seeds, replay, rate_margin, objective).reshape(
-            population, n_plants
-        )
+        shielded = np.zeros((population * n_plants, steps), dtype=bool) if shield else None
+        per_env = evaluate_sequences(
+            env, env_seeds, replay, rate_margin, objective, shielded
+        ).reshape(population, n_plants)
+        if shield:  # coasted on every training plant: a coast (all choices "none")
+            candidates[shielded.reshape(population, n_plants, steps).all(axis=1)] = 0
         scores = np.median(per_env, axis=1)
         pool_actions = np.concatenate([best_actions, candidates])
         pool_scores = np.concatenate([best_scores, scores])
@@ -406,8 +424,9 @@ class GreedyPolicy:
     """Each interval, fire the elementary command after whose predicted data the onboard
     estimator expects the smallest relative error (model-based one-step planning).
 
-    For every env and each of the 13 elementary commands the budget can pay for (the
-    others, as `EpisodeBatch.action_masks` says, are never chosen):
+    For every env and each of the 13 elementary commands the budget can pay for and the
+    env's rate shield (if on) allows (the others, as `EpisodeBatch.action_masks` says, are
+    never chosen):
 
     1. predict the interval's gyro samples, noise-free, from the last measured rate with
        the nominal (Table 2) inertia and the moment about the nominal c.m.
@@ -719,7 +738,7 @@ class GreedyPolicy:
         config = env.config
         n, c = env.num_envs, self._rows.size
         limit = self.rate_margin * engine.rate_limit
-        valid = engine.table.requested_jets[self._rows][None, :] <= engine.jets_allowed()[:, None]
+        valid = engine.actions_allowed(self._candidates)  # the propellant and the shield
         after = config.max_episode_steps - engine.steps - 1  # intervals after this one
         w_measured = engine.rates_obs[:, 0].copy()  # the last gyro sample
         score, peak = self._candidate_scores(env, engine.estimator, w_measured, after)
@@ -761,7 +780,7 @@ class GreedyPolicy:
         engine = env.engine
         self._advance_twin(env)
         limit = self.rate_margin * engine.rate_limit
-        valid = engine.table.requested_jets[self._rows][None, :] <= engine.jets_allowed()[:, None]
+        valid = engine.actions_allowed(self._candidates)  # the propellant and the shield
         after = env.config.max_episode_steps - engine.steps - 1
         score, peak = self._fisher_scores(env, after)
         feasible = valid & (peak <= limit)

@@ -289,3 +289,46 @@ def test_greedy_crlb_plans_for_the_fisher_information_and_gets_a_lower_bound():
     assert make_baseline("greedy_crlb", INERTIA_ENV_ID, {}).information == "fisher"
     with pytest.raises(ValueError, match="information='kalman'"):
         GreedyPolicy(information="kalman")
+
+
+# ------------------------------------------------------------------ the crew population, shielded
+
+SHIELDED_POPULATION = {"plant": "population", "rate_shield": True, "rate_limit_deg_s": 20.0,
+                       "jet_budget": 120.0}  # fmt: skip
+"""A 20 deg/s limit: the shield coasts many commands on the population's lighter members."""
+
+
+def test_oed_optimizes_on_shielded_population_plants_and_learns_the_shields_coasts():
+    from agents.baselines import evaluate_sequences
+
+    plan = make_baseline("oed", INERTIA_ENV_ID, SHIELDED_POPULATION, n_plants=3, population=8,
+                         generations=3, elite=2, initial_coast_prob=0.3).plan  # fmt: skip
+    assert plan.env_kwargs["plant"] == "population" and plan.env_kwargs["rate_shield"]
+    # Replayed on its training plants: the same score, and no command the shield coasts on
+    # every one of them is left in the plan (those became coasts), though some it coasts on
+    # some plants: the plants differ, one plan serves them all.
+    env = _env(INERTIA_ENV_ID, 3, track_information=True, **SHIELDED_POPULATION)
+    shielded = np.zeros((3, env.config.max_episode_steps), dtype=bool)
+    scores = evaluate_sequences(env, plan.plant_seeds, np.repeat(plan.actions[None], 3, axis=0),
+                                0.95, "crlb", shielded)  # fmt: skip
+    assert np.median(scores) == plan.objective
+    assert not shielded.all(axis=0).any()
+    assert (plan.actions > 0).any()
+    held_out = rollout(OpenLoopPolicy(plan), _env(INERTIA_ENV_ID, 8, **SHIELDED_POPULATION),
+                       seed=HELD_OUT)  # fmt: skip
+    assert not held_out.rate_violation.any() and held_out.peak_rate_deg_s.max() <= 20.0
+    assert held_out.shielded_actions.sum() > 0  # other plants, other coasts
+
+
+def test_greedy_crlb_keeps_to_the_shields_mask_on_population_plants():
+    kwargs = {**SHIELDED_POPULATION, "episode_duration": 20.0}
+    policy = GreedyPolicy(information="fisher", name="greedy_crlb", rate_margin=1.0)
+    shielded = _env(INERTIA_ENV_ID, 6, **kwargs)
+    _run_checking_masks(policy, shielded, seed=HELD_OUT)  # asserts every choice is allowed
+    result = rollout(policy, shielded, seed=HELD_OUT)
+    assert result.shielded_actions.sum() == 0 and not result.rate_violation.any()
+    assert result.jet_seconds.max() > 0
+    # Planning on the nominal model alone, the same planner passes the limit on some of them.
+    plain = rollout(policy, _env(INERTIA_ENV_ID, 6, **{**kwargs, "rate_shield": False}),
+                    seed=HELD_OUT)  # fmt: skip
+    assert plain.rate_violation.any()
