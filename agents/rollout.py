@@ -33,7 +33,8 @@ class Policy(Protocol):
 
 
 class ScriptedPolicy:
-    """The paper's maneuver ``maneuver`` ("single", "triple", "thrusting") through env actions."""
+    """The paper's maneuver ``maneuver`` ("single", "triple", "thrusting") through env actions
+    (in a shielded env the shield coasts what it masks, and `rollout` counts it)."""
 
     def __init__(self, maneuver: str, name: str | None = None):
         self.maneuver = maneuver

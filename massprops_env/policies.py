@@ -4,6 +4,11 @@ A `ManeuverPolicy` replays a `Maneuver` timeline: at each decision step it fires
 the timeline holds over that interval. It reads the step from the observation's elapsed
 fraction, so it needs no state and works on batches of observations (vector envs), with the
 ``predict`` signature of stable-baselines3 policies, so evaluation treats every policy alike.
+
+A maneuver sends its commands whatever the env's action mask says. With the env's rate
+shield on (``rate_shield=True``), a command the shield masks is flown as a coast by the env
+itself, which reports it in ``info["shielded"]``: the maneuvers are shielded like any
+policy, and the timeline goes on at the next interval.
 """
 
 from __future__ import annotations
