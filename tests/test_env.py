@@ -506,3 +506,18 @@ def test_bad_shield_input_is_named(tmp_path):
     with pytest.raises(ValueError, match="'population' is outside"):
         env.reset(seed=0, options={"plant": "population"})
     env.reset(seed=0, options={"plant": "nominal"})  # Table 2 is inside
+
+
+def test_a_shielded_env_pickles_with_its_shield():
+    env = gym.make(INERTIA_ENV_ID, plant="population", rate_shield=True, jet_budget=200.0)
+    env.reset(seed=6)
+    for _ in range(10):
+        env.step(1)  # spin up to where the shield masks
+    twin = pickle.loads(pickle.dumps(env))
+    from massprops_env.core.plants import crew_population
+
+    assert twin.unwrapped.engine.shield.envelope.lambda_min == crew_population().lambda_min
+    env.action_space.seed(1)
+    for _ in range(30):
+        action = env.action_space.sample()
+        assert _same(env.step(action), twin.step(action))
