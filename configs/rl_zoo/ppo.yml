@@ -26,6 +26,8 @@ MassProps/SaferInertia-v0:
     moment_spread: 0.1
     axis_tilt_deg: 10.0
     com_offset_m: 0.02
+    population_spread: 1.0
+    rate_shield: false
     estimator: lse
     observe_estimator: true
     reward_mode: lse
@@ -80,6 +82,8 @@ MassProps/SaferMassProps-v0:
     moment_spread: 0.1
     axis_tilt_deg: 10.0
     com_offset_m: 0.02
+    population_spread: 1.0
+    rate_shield: false
     estimator: lse
     observe_estimator: true
     reward_mode: lse
