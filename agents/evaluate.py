@@ -314,10 +314,11 @@ policy may be flown on other plants than it was trained on, shielded or not (``-
 def _episodes_of(kwargs: dict[str, Any]) -> EnvConfig:
     """The env config with the `NEUTRAL_FIELDS`, the `PLANT_FIELDS` and the true plant's
     errors (`ERROR_FIELDS`: a policy may be flown in another world than it was trained in,
-    which is what the robustness evaluation does) at their defaults."""
-    config = EnvConfig(**_tupled(kwargs))
+    which is what the robustness evaluation does) at their defaults (set before the config
+    is built: a plant file a policy was trained on need not exist where it is evaluated)."""
     reset = NEUTRAL_FIELDS + PLANT_FIELDS + ERROR_FIELDS
-    return dataclasses.replace(config, **{f: getattr(EnvConfig(), f) for f in reset})
+    defaults = EnvConfig()
+    return EnvConfig(**{**_tupled(kwargs), **{f: getattr(defaults, f) for f in reset}})
 
 
 def _tupled(kwargs: dict[str, Any]) -> dict[str, Any]:

@@ -128,3 +128,13 @@ def test_the_shield_holds_every_policy_to_the_limit_and_the_tables_count_it():
                           "policies": shielded})  # fmt: skip
     assert "shielded" in table.splitlines()[0] and "shielded" not in format_table(
         {"env_id": INERTIA_ENV_ID, "seeds": list(seeds), "policies": plain}).splitlines()[0]
+
+
+def test_a_policy_may_fly_other_plants_than_it_was_trained_on():
+    from agents.evaluate import _episodes_of
+
+    trained = {**INERTIA, "plant": "/nowhere/measured_crew.yaml", "rate_shield": True}
+    flown = {**INERTIA, "plant": "population", "population_spread": 1.5}
+    assert _episodes_of(trained) == _episodes_of(flown) == _episodes_of(INERTIA)
+    # What the policy observes does matter.
+    assert _episodes_of({**INERTIA, "observe_estimator": True}) != _episodes_of(INERTIA)
