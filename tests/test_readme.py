@@ -1,24 +1,73 @@
-"""The README's example runs and prints what the README says it prints."""
+"""The README's examples run and print what the README says they print, its commands are
+CI's, and it stays a short page that points to the docs."""
 
 import re
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+TEXT = README.read_text()
+BLOCKS = re.findall(r"```python\n(.*?)```", TEXT, re.S)
 
 
-def test_readme_example_runs(capsys):
-    text = README.read_text()
-    block = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+def _run_blocks(blocks, capsys):
+    """Run ``blocks`` in order in one namespace; each block's printed lines must be its own
+    ``# ...`` comments, in order."""
     namespace: dict = {}
-    exec(compile(block, "README example", "exec"), namespace)
-    assert capsys.readouterr().out.strip() == "eps(I) = 0.262 %, cond = 110"
+    for i, block in enumerate(blocks):
+        exec(compile(block, f"README python block {i + 1}", "exec"), namespace)
+        printed = capsys.readouterr().out.splitlines()
+        said = [line[2:] for line in block.splitlines() if line.startswith("# ")]
+        assert printed == said, f"block {i + 1} printed {printed}, the README says {said}"
+    return namespace
+
+
+def test_readme_has_the_quickstart_blocks():
+    assert len(BLOCKS) >= 2
+    assert "results/inertia_information" in BLOCKS[1] and '"ml"' in BLOCKS[1]
+
+
+def test_readme_env_example_runs(capsys):
+    namespace = _run_blocks(BLOCKS[:1], capsys)
     assert namespace["frame"].shape == (400, 640, 3)
 
 
+@pytest.mark.slow
+def test_readme_examples_run(capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)  # the examples open results/ relative to the checkout
+    _run_blocks(BLOCKS, capsys)
+
+
 def test_readme_commands_match_ci():
-    text = README.read_text()
-    ci = (README.parent / ".ci" / "run").read_text()
-    install_and_test = re.search(r"```bash\n(python -m pip install .*?)\n```", text).group(1)
-    lines = ci.splitlines()
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    install_and_test = re.search(r"```bash\n(python -m pip install .*?)\n```", TEXT).group(1)
+    assert "[test,docs]" in install_and_test and "pytest" in install_and_test
     for part in install_and_test.split(" && "):
-        assert part in lines, part  # .ci/run runs each part of the README's command
+        assert part in ci, part  # .ci/run runs each part of the README's command
+
+
+def test_readme_main_job_installs_what_train_needs():
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        tomllib = pytest.importorskip("tomli")
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    main_job = re.search(r"```bash\n(python -m pip install [^\n]*&& massprops train)\n```", TEXT)
+    assert main_job, "the README's main-job command"
+    extra = re.search(r'"\.\[(\w+)\]"', main_job.group(1)).group(1)
+    assert any(r.startswith("stable-baselines3") for r in extras["optional-dependencies"][extra])
+
+
+def test_readme_is_short_and_lists_every_subcommand_and_docs_page():
+    from massprops.cli import SUBCOMMANDS
+
+    assert len(TEXT.splitlines()) <= 250
+    for name in SUBCOMMANDS:
+        assert f"| `massprops {name}` |" in TEXT, name
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        assert f"](docs/{page.name})" in TEXT, f"the README links no docs/{page.name}"
+    for target in re.findall(r"\]\(((?:docs/)?[\w./-]+)\)", TEXT):
+        assert (ROOT / target).exists(), f"the README links {target}, which does not exist"
