@@ -65,10 +65,11 @@ def test_api_pages_document_every_module(site):
 
 def test_committed_figures_and_tables_are_in_the_site(site):
     html = _page(site, "results")
-    for figure in re.findall(r'src="\.\./(results/[^"]+\.png)"', html):
-        assert (site / figure).is_file(), figure
-    assert "results/inertia/evaluation/eps_box.png" in html
-    assert (site / "results/inertia/evaluation/eps_box.png").is_file()
+    sources = re.findall(r'<img[^>]* src="([^"]+\.png)"', html)
+    figures = {(site / "results" / src).resolve() for src in sources}
+    for figure in figures:
+        assert figure.is_file(), f"the results page shows {figure}, which the site lacks"
+    assert (site / "results/inertia/evaluation/eps_box.png").resolve() in figures
     committed = (ROOT / "results/inertia/evaluation/evaluation.md").read_text()
     first_row = committed.splitlines()[2].split("|")[1].strip()  # the trained policy's name
     assert f"<td>{first_row}</td>" in html
