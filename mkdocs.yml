@@ -79,7 +79,7 @@ nav:
   - Command line: cli.md
   - Development: development.md
   - API:
-      - api.md
+      - Overview: api.md
       - massprops_env: api/massprops_env.md
       - massprops_env.core: api/core.md
       - agents: api/agents.md

@@ -74,3 +74,26 @@ def test_committed_figures_and_tables_are_in_the_site(site):
     first_row = committed.splitlines()[2].split("|")[1].strip()  # the trained policy's name
     assert f"<td>{first_row}</td>" in html
     assert "--8&lt;--" not in html and "--8<--" not in html
+
+
+def _python_blocks(page: str) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", (ROOT / "docs" / page).read_text(), re.S)
+
+
+EXAMPLE_PAGES = sorted(p.name for p in (ROOT / "docs").glob("*.md") if _python_blocks(p.name))
+
+
+def test_the_pages_with_examples_are_found():
+    assert {"environment.md", "results.md"} <= set(EXAMPLE_PAGES)
+
+
+@pytest.mark.parametrize("page", EXAMPLE_PAGES)
+def test_docs_python_examples_run(page, monkeypatch, capsys):
+    """Every Python block of a page runs, in order, in one namespace (as a reader pastes
+    them), from the checkout; a block that trains (``.learn(``) is left out for time."""
+    monkeypatch.chdir(ROOT)
+    blocks = _python_blocks(page)
+    namespace: dict = {}
+    for i, block in enumerate(blocks):
+        if ".learn(" not in block:
+            exec(compile(block, f"docs/{page} python block {i + 1}", "exec"), namespace)
