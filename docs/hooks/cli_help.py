@@ -16,7 +16,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 MARKER = re.compile(r"^<!-- cli-help: (?P<name>[\w-]+) -->$", re.M)
-WIDTH = "92"
+WIDTH = "80"
 
 
 def help_text(name: str) -> str:
