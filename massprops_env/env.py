@@ -150,6 +150,12 @@ class SaferEnv(gym.Env):
       (``cond_weight`` is not used), so the return is error_weight (log10 cap - e_T) minus the
       costs: a function of the final bound. A maneuver that scores well here is one on which
       an efficient estimator (the output-error ML of `massprops_env.core.ml`) does well.
+    - ``"posterior"``: the same with e_t the mean of log10 ``posterior_I``,
+      ``posterior_shape`` (and ``posterior_R`` in the full env), each clipped to
+      [log10 ``error_floor_percent``, log10 ``error_cap_percent``]: the posterior (Van Trees)
+      bound of the data so far under the calibration priors ``priors``, the limit of any
+      estimator when the jets and the gyro are uncertain. Needs priors in play (a ValueError
+      otherwise).
 
     ## Starting State
     At rest, with a new true plant, by ``plant``:
@@ -235,7 +241,13 @@ class SaferEnv(gym.Env):
     ``compensated`` and ``information_retained``. With the information tracked
     (``track_information=True`` or the "information" reward): ``crlb_I`` (and ``crlb_R`` in
     the full env), the Cramér–Rao bound of the data so far on this episode's true plant,
-    percent RMS relative error (inf until the data determine every parameter). With
+    percent RMS relative error (inf until the data determine every parameter). With priors
+    in play as well (``priors``, or the world's own error bounds): the posterior (Van Trees)
+    bounds under them at this episode's true plant and calibration, percent, ``posterior_I``,
+    ``posterior_shape`` (inertia over its trace), ``posterior_R`` (full env) and
+    ``posterior_Iinv_m`` (RMS over the commands fired of I^-1 m), with ``posterior_rank``, the
+    rank of the posterior information in the calibrated model's parameters (the bounds are
+    inf, never NaN, while it is below their count). With
     ``record_episode=True`` the episode's last step also carries ``recording``, a
     `massprops_env.core.episodes.EpisodeRecording` of all its gyro samples and commands (in the
     vector env: ``info["final_info"]["recording"]``), so that any estimator can be run on it.
@@ -262,7 +274,8 @@ class SaferEnv(gym.Env):
       ``reward_mode``, ``track_information``, ``record_episode``, the error fields
       (``thrust_error`` ... ``solar_torque_nm``), the crew population (``plant="population"``,
       ``population_spread``), plant files (``plant=PATH``), the rate shield (``rate_shield``,
-      ``info["shielded"]``), and the vector env's reset option of one plant per env.
+      ``info["shielded"]``), the vector env's reset option of one plant per env, and the
+      calibration priors (``priors``, ``reward_mode="posterior"``, ``info["posterior_I"]`` ...).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
