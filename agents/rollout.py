@@ -114,6 +114,9 @@ class EpisodeResults:
             interval (s), its gyro samples (rad/s), the commands fired, cond and eps_I after it.
         crlb_I, crlb_R: final Cramér–Rao bounds, percent (None unless the env tracks the
             information; crlb_R also None in the inertia env).
+        posterior_I, posterior_shape, posterior_R: final posterior (Van Trees) bounds under
+            the env's calibration priors, percent (None unless the env follows them;
+            posterior_R also None in the inertia env).
         recordings: each env's first episode (`EpisodeRecording`), if the env records them.
         shielded_actions: how many of the episode's actions the rate shield replaced by a
             coast (None without the shield).
@@ -129,6 +132,9 @@ class EpisodeResults:
     trace: dict[str, list]
     crlb_I: np.ndarray | None = None
     crlb_R: np.ndarray | None = None
+    posterior_I: np.ndarray | None = None
+    posterior_shape: np.ndarray | None = None
+    posterior_R: np.ndarray | None = None
     recordings: list | None = None
     shielded_actions: np.ndarray | None = None
 
@@ -185,6 +191,9 @@ def rollout(policy: Policy, env: SaferVectorEnv, seed: int, trace_env: int = 0) 
             "rate_limit_exceeded",
             "crlb_I",
             "crlb_R",
+            "posterior_I",
+            "posterior_shape",
+            "posterior_R",
             "recording",
         ):
             if key in source:
@@ -202,6 +211,9 @@ def rollout(policy: Policy, env: SaferVectorEnv, seed: int, trace_env: int = 0) 
         trace=trace,
         crlb_I=final.get("crlb_I"),
         crlb_R=final.get("crlb_R"),
+        posterior_I=final.get("posterior_I"),
+        posterior_shape=final.get("posterior_shape"),
+        posterior_R=final.get("posterior_R"),
         recordings=list(final["recording"]) if "recording" in final else None,
         shielded_actions=shielded,
     )

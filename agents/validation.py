@@ -10,7 +10,8 @@ import numpy as np
 from agents.config import TrainConfig
 
 HISTORY_KEYS = (
-    "timesteps", "eps_I_median", "eps_R_median", "crlb_I_median", "crlb_R_median", "score"
+    "timesteps", "eps_I_median", "eps_R_median", "crlb_I_median", "crlb_R_median",
+    "posterior_I_median", "posterior_shape_median", "score",
 )  # fmt: skip
 
 
@@ -26,7 +27,9 @@ class Validator:
     """Runs a deterministic policy on the validation plants (seeds eval.seed ...) and
     scores it: the median of log10 eps (eps_I; in the full env the mean of log10 eps_I and
     log10 eps_R), the quantity the evaluation reports, not the mean return; with the
-    "information" reward, of log10 of the Cramér–Rao bound (crlb_I, crlb_R) instead. A
+    "information" reward, of log10 of the Cramér–Rao bound (crlb_I, crlb_R) instead; with
+    the "posterior" reward, the mean of log10 of the posterior bounds (posterior_I,
+    posterior_shape, and posterior_R in the full env), what that reward pays. A
     rate-limit violation counts as a 100 % error. Every evaluation is appended to
     ``run_dir/evaluations.npz``."""
 
@@ -38,7 +41,7 @@ class Validator:
         self.env = SaferVectorEnv(
             num_envs=config.eval.n_episodes, **config.env_kwargs, autoreset_mode="SameStep"
         )
-        self.information = config.env_kwargs.get("reward_mode") == "information"
+        self.reward_mode = config.env_kwargs.get("reward_mode")
         self.best = np.inf
         self.history: dict[str, list] = {key: [] for key in HISTORY_KEYS}
         self.rate_violations = 0  # in the last evaluation
@@ -49,17 +52,22 @@ class Validator:
         from agents.rollout import rollout
 
         results = rollout(policy, self.env, seed=self.config.eval.seed)
-        if self.information:  # what the run learns: the bound
-            scored = (results.crlb_I, results.crlb_R)
+        if self.reward_mode == "posterior":  # what the run learns: the posterior bound
+            bounds = [results.posterior_I, results.posterior_shape, results.posterior_R]
+            scored = np.mean([mean_log(b, None) for b in bounds if b is not None], axis=0)
+        elif self.reward_mode == "information":  # the Cramér–Rao bound
+            scored = mean_log(results.crlb_I, results.crlb_R)
         else:
-            scored = (results.eps_I, results.eps_R)
-        log_eps = np.where(results.rate_violation, 2.0, mean_log(*scored))
+            scored = mean_log(results.eps_I, results.eps_R)
+        log_eps = np.where(results.rate_violation, 2.0, scored)
         record = {
             "timesteps": int(timesteps),
             "eps_I_median": float(np.median(results.eps_I)),
             "eps_R_median": _median_or_nan(results.eps_R),
             "crlb_I_median": _median_or_nan(results.crlb_I),
             "crlb_R_median": _median_or_nan(results.crlb_R),
+            "posterior_I_median": _median_or_nan(results.posterior_I),
+            "posterior_shape_median": _median_or_nan(results.posterior_shape),
             "score": float(np.median(log_eps)),
         }
         for key, value in record.items():
@@ -94,7 +102,12 @@ def write_training_curve(run_dir: Path, config: TrainConfig) -> Path | None:
     ax.semilogy(data["timesteps"], data["eps_I_median"], "o-", label="validation median ε(I)")
     if np.isfinite(data["eps_R_median"]).any():
         ax.semilogy(data["timesteps"], data["eps_R_median"], "s-", label="validation median ε(R)")
-    for key, label in (("crlb_I_median", "crlb_I"), ("crlb_R_median", "crlb_R")):
+    for key, label in (
+        ("crlb_I_median", "crlb_I"),
+        ("crlb_R_median", "crlb_R"),
+        ("posterior_I_median", "posterior_I"),
+        ("posterior_shape_median", "posterior_shape"),
+    ):
         if key in data and np.isfinite(data[key]).any():
             ax.semilogy(data["timesteps"], data[key], "--", label=f"validation median {label}")
     ax.set_xlabel("environment steps")
