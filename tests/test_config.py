@@ -183,6 +183,16 @@ def test_the_robust_training_run_trains_on_the_flight_preset():
     assert {f: config.env_kwargs[f] for f in ERROR_FIELDS} == error_preset("flight")
 
 
+def test_the_flight_information_run_trains_on_the_flight_preset_with_the_posterior_reward():
+    from agents.config import load_train_config
+
+    config = load_train_config("configs/train/flight_information.yaml")
+    assert {f: config.env_kwargs[f] for f in ERROR_FIELDS} == error_preset("flight")
+    assert config.env_kwargs["reward_mode"] == "posterior"
+    assert config.env_kwargs["priors"] is None  # the world's own bounds
+    assert EnvConfig(**config.env_kwargs).calibration_priors() is not None
+
+
 def test_unknown_error_preset_names_it():
     with pytest.raises(ValueError, match=r"unknown error preset 'flihgt'.*did you mean 'flight'"):
         error_preset("flihgt")

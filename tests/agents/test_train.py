@@ -222,3 +222,24 @@ def test_env_seeding_is_validated_and_frozen_in_the_run_config():
 )  # fmt: skip
 def test_committed_runs_say_they_were_trained_with_consecutive_env_seeds(path):
     assert yaml.safe_load(path.read_text())["env_seeding"] == "consecutive"
+
+
+def test_the_validation_of_a_posterior_run_scores_its_posterior_bound(tmp_path):
+    """A "posterior" run keeps the model whose validation plants have the lowest median of
+    the mean log10 posterior bound (what the reward pays), and the history records it."""
+    from agents.rollout import ScriptedPolicy
+    from agents.validation import Validator
+
+    config = load_train_config("configs/train/flight_information.yaml")
+    config = dataclasses.replace(config, eval=dataclasses.replace(config.eval, n_episodes=4))
+    validator = Validator(config, tmp_path)
+    record, improved = validator.evaluate(ScriptedPolicy("triple"), timesteps=0)
+    from agents.rollout import rollout
+
+    results = rollout(ScriptedPolicy("triple"), validator.env, seed=config.eval.seed)
+    expected = 0.5 * (np.log10(results.posterior_I) + np.log10(results.posterior_shape))
+    assert improved and record["score"] == pytest.approx(float(np.median(expected)), rel=1e-12)
+    assert record["posterior_I_median"] == pytest.approx(float(np.median(results.posterior_I)))
+    assert 0.8 < record["posterior_I_median"] < 2.0  # near the thrust prior, not the clean bound
+    history = np.load(tmp_path / "evaluations.npz")
+    assert history["posterior_shape_median"][0] == record["posterior_shape_median"]
