@@ -48,6 +48,7 @@ from massprops.bench.envs import (
     bench_floor,
     bench_information_cost,
     bench_memory,
+    bench_posterior_cost,
     bench_single,
     bench_vector,
     bench_vector_passive_wait,
@@ -100,6 +101,13 @@ TARGETS = (
         1.3,
         "x",
     ),
+    Target(
+        "posterior_step_cost_ratio",
+        "env step with / without the posterior terms, N=256",
+        "<=",
+        2.0,
+        "x",
+    ),
     Target("ml_fit_ms", "ML fit of one 60 s episode (compiled)", "<=", 20.0, "ms"),
     Target("wall_time_s", "whole bench wall time (default sizes)", "<", 120.0, "s"),
 )
@@ -148,6 +156,8 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
     estimator = bench_estimator(sizes, seed)
     progress("information: vector env N = 256 with and without it; ML fit")
     information = bench_information_cost(sizes, seed)
+    progress("posterior: vector env N = 256 in the flight world with and without its priors")
+    posterior = bench_posterior_cost(sizes, seed)
     ml = bench_ml(sizes, seed)
     machine = machine_info()  # after the parallel kernels ran (threading layer known)
     ppo = None
@@ -166,6 +176,7 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
         "vector_best_n": max(rates, key=rates.get),
         "estimator_update_us": estimator["update_us"],
         "information_step_cost_ratio": information["ratio"],
+        "posterior_step_cost_ratio": posterior["ratio"],
         "ml_fit_ms": ml["fit_ms"],
         "estimator_update_python_us": estimator["python_update_us"],
         "estimator_fold_us": estimator["fold_us"],
@@ -191,6 +202,7 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
             "reference_kernel": reference_kernel,
             "estimator": estimator,
             "information": information,
+            "posterior": posterior,
             "ml": ml,
             "memory": memory,
             "ppo": ppo,

@@ -19,6 +19,7 @@ REQUIRED = (
     "ppo_env_time_fraction",
     "vector_env_4096_memory_mib",
     "information_step_cost_ratio",
+    "posterior_step_cost_ratio",
     "ml_fit_ms",
 )
 
