@@ -186,6 +186,7 @@ def _evaluate_one(
     seeds: tuple[int, int],
     threads: int | None,
     estimators: tuple[str, ...] = (),
+    priors: str | None = None,
 ):
     from massprops_env.vector_env import SaferVectorEnv
 
@@ -206,7 +207,9 @@ def _evaluate_one(
     if estimators:
         from agents.estimators import estimate_episodes
 
-        estimates = estimate_episodes(results.recordings, estimators)
+        estimates = estimate_episodes(
+            results.recordings, estimators, priors=priors, world=env.config.error_sources()
+        )
         results = dataclasses.replace(results, recordings=None)  # not worth shipping back
     return PolicyResult(policy_name(spec), results, estimates)
 
@@ -220,6 +223,7 @@ def evaluate_policies(
     estimators: tuple[str, ...] = (),
     ray_address: str | None = None,
     progress: Callable[[int, int, str], None] | None = None,
+    priors: str | None = None,
 ) -> dict[str, PolicyResult]:
     """Evaluate every spec (plus the triple spin-up) on the same plants; by name, in order.
 
@@ -228,7 +232,8 @@ def evaluate_policies(
     policy at a time; ``ray_address`` ("local" or a cluster's address): one Ray task per
     policy instead. Either way each policy runs with one thread, so the numbers are the
     same digit for digit. ``progress``: called as ``progress(done, total, name)`` before the
-    first policy and after each one finishes."""
+    first policy and after each one finishes. ``priors``: the calibrated estimators' (``map``'s)
+    priors, an error preset's name, whatever the world; None: the world's own bounds."""
     specs = list(dict.fromkeys([*specs, REFERENCE] if REFERENCE not in specs else specs))
     names = [policy_name(spec) for spec in specs]
     twice = sorted({name for name in names if names.count(name) > 1})
@@ -250,7 +255,11 @@ def evaluate_policies(
             )
     report = progress or (lambda done, total, label: None)
     report(0, len(specs), "")
-    arguments = [(s, env_id, env_kwargs, seeds, 1, estimators) for s in specs]
+    if priors is not None:
+        from agents.estimators import resolve_priors
+
+        resolve_priors(priors)  # an unknown preset is named before any policy flies
+    arguments = [(s, env_id, env_kwargs, seeds, 1, estimators, priors) for s in specs]
     if ray_address is not None:
         done = _evaluate_on_ray(arguments, ray_address, report)
     elif processes > 1:
@@ -265,7 +274,7 @@ def evaluate_policies(
     else:
         done = []
         for spec in specs:
-            done.append(_evaluate_one(spec, env_id, env_kwargs, seeds, None, estimators))
+            done.append(_evaluate_one(spec, env_id, env_kwargs, seeds, None, estimators, priors))
             report(len(done), len(specs), done[-1].name)
     return {result.name: result for result in done}
 
@@ -387,7 +396,8 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
     return table
 
 
-ESTIMATOR_LABELS = {"lse": "LSE", "bias_compensated": "BC", "ml": "ML"}
+ESTIMATOR_LABELS = {"lse": "LSE", "bias_compensated": "BC", "ml": "ML", "map": "MAP"}
+"""Short column labels; an estimator without one is labelled by its name."""
 
 
 def format_information_table(summary: dict[str, Any], markdown: bool = False) -> str:
@@ -400,7 +410,7 @@ def format_information_table(summary: dict[str, Any], markdown: bool = False) ->
     groups = ["I", "R"] if full else ["I"]
     headers = ["policy"] + [f"crlb_{g} median %" for g in groups]
     for est in names:
-        label = ESTIMATOR_LABELS[est]
+        label = ESTIMATOR_LABELS.get(est, est)
         headers += [f"{label} ε({g}) median %" for g in groups]
         headers += [f"{label} RMS ε({g})/crlb" for g in groups] + [f"{label} conv."]
     if "ml_ratio_to_triple" in first:
@@ -539,7 +549,7 @@ def write_efficiency_plot(results: dict[str, PolicyResult], out_dir: Path) -> No
         ax.plot([low, high], [low, high], "k-", lw=0.8)
         ax.plot([low, high], [0.73 * low, 0.73 * high], "k:", lw=0.8)
         ax.set(xscale="log", yscale="log", xlim=(low, high), ylim=(low, high))
-        ax.set_title(f"{ESTIMATOR_LABELS[est]}", fontsize=10)
+        ax.set_title(ESTIMATOR_LABELS.get(est, est), fontsize=10)
         ax.set_xlabel("episode's Cramér–Rao bound crlb_I, %")
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("ε(I), %")
@@ -637,12 +647,14 @@ def evaluate_and_report(
     specs: list[str], env_id: str, env_kwargs: dict[str, Any], seeds: tuple[int, int],
     out_dir: Path | None = None, processes: int = 1, estimators: tuple[str, ...] = (),
     ray_address: str | None = None, progress: Callable[[int, int, str], None] | None = None,
+    priors: str | None = None,
 ) -> dict[str, Any]:  # fmt: skip
     """Evaluate (`evaluate_policies`) and write the outputs into ``out_dir`` if given
     (`write_outputs`); returns the summary (`summarize`; `format_table` renders it)."""
     results = evaluate_policies(
-        specs, env_id, env_kwargs, seeds, processes, estimators, ray_address, progress
-    )
+        specs, env_id, env_kwargs, seeds, processes, estimators, ray_address, progress,
+        priors=priors,
+    )  # fmt: skip
     summary = summarize(results, env_id, seeds)
     if out_dir is not None:
         write_outputs(summary, results, Path(out_dir), EnvConfig(**_tupled(env_kwargs)))

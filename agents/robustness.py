@@ -60,6 +60,16 @@ ROW_KEYS = (
     "eps_shape_median", "eps_Iinv_m_median", "clean_eps_I_median", "clean_eps_shape_median",
     "clean_eps_Iinv_m_median",
 )  # fmt: skip
+POSTERIOR_ROW_KEYS = (
+    "posterior_I_median", "posterior_shape_median", "eps_I_over_posterior_rms",
+    "eps_shape_over_posterior_rms", "converged_fraction", "white_fraction",
+)  # fmt: skip
+"""What every row also holds (a summary from before them is still read): the estimator's
+posterior bounds under its priors (median, percent) and its errors' RMS over them, its
+converged fraction, and the fraction of episodes with white residuals (None for an estimator
+without priors)."""
+JOB_KEYS = ("eps_I", "eps_R", "eps_shape", "eps_Iinv_m", "converged")
+JOB_POSTERIOR_KEYS = ("posterior_I", "posterior_shape", "white")
 
 
 def parse_sources(text: str) -> tuple[str, ...]:
@@ -139,8 +149,10 @@ def _prepare_specs(
 def _run_world(
     spec: str, name: str, env_id: str, base: dict[str, Any], source: str,
     seeds: tuple[int, int], estimators: tuple[str, ...], threads: int | None,
+    priors: str | None = None,
 ) -> tuple[str, str, dict[str, dict[str, np.ndarray]]]:  # fmt: skip
-    """One policy in one world (a job): every estimator's per-episode scores."""
+    """One policy in one world (a job): every estimator's per-episode scores; the
+    calibrated estimators' priors are ``priors`` (a preset name), else the world's bounds."""
     from agents.estimators import estimate_episodes
     from agents.rollout import rollout
     from massprops_env.vector_env import SaferVectorEnv
@@ -155,14 +167,11 @@ def _run_world(
     env = SaferVectorEnv(autoreset_mode="SameStep", num_envs=count, **world_kwargs(base, source))
     policy = make_policy(spec, env_id, base)
     results = rollout(policy, env, seed=start)
-    estimates = estimate_episodes(results.recordings, estimators)
+    estimates = estimate_episodes(
+        results.recordings, estimators, priors=priors, world=env.config.error_sources()
+    )
     scores = {
-        est: {
-            "eps_I": e.eps_I,
-            "eps_R": e.eps_R,
-            "eps_shape": e.eps_shape,
-            "eps_Iinv_m": e.eps_Iinv_m,
-        }
+        est: {key: getattr(e, key) for key in (*JOB_KEYS, *JOB_POSTERIOR_KEYS)}
         for est, e in estimates.items()
     }
     return name, source, scores
@@ -198,7 +207,7 @@ def load_job(path: Path, name: str, source: str) -> dict[str, dict[str, Any]]:
         return {
             est: {
                 key: (np.array(data[f"{est}/{key}"]) if f"{est}/{key}" in data else None)
-                for key in ("eps_I", "eps_R", "eps_shape", "eps_Iinv_m")
+                for key in (*JOB_KEYS, *JOB_POSTERIOR_KEYS)
             }
             for est in meta["estimators"]
         }
@@ -206,13 +215,16 @@ def load_job(path: Path, name: str, source: str) -> dict[str, dict[str, Any]]:
 
 def robustness_settings(
     specs: list[str], env_id: str, base: dict[str, Any], sources: tuple[str, ...],
-    estimators: tuple[str, ...], seeds: tuple[int, int],
+    estimators: tuple[str, ...], seeds: tuple[int, int], priors: str | None = None,
 ) -> dict[str, Any]:  # fmt: skip
-    """What a run folder's manifest records: a resumed run must have the same."""
+    """What a run folder's manifest records: a resumed run must have the same (``priors``
+    is recorded only when given, so that earlier run folders resume as they were)."""
     settings = {
         "policies": list(specs), "env_id": env_id, "env_kwargs": base,
         "sources": list(sources), "estimators": list(estimators), "seeds": list(seeds),
     }  # fmt: skip
+    if priors is not None:
+        settings["priors"] = priors
     return json.loads(json.dumps(settings))  # tuples as lists, as read back
 
 
@@ -255,10 +267,14 @@ def run_robustness(
     ray_address: str | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     note: Callable[[str], None] | None = None,
+    priors: str | None = None,
 ) -> dict[str, Any]:
     """Every policy x world x estimator (see the module docstring); the JSON summary.
 
     Args:
+        priors: the calibrated estimators' (``map``'s) priors, an error preset's name (e.g.
+            "flight"), the same in every world; None: each world's own error bounds (none
+            in the clean world).
         env_kwargs: the env every policy flies (errors off; default: the trained policies',
             else the env's defaults).
         out_dir: the run folder (a temporary one if None): plans, finished jobs, manifest.
@@ -275,8 +291,12 @@ def run_robustness(
     names = [policy_name(spec) for spec in specs]
     if len(set(names)) != len(names):
         raise ValueError(f"two policies share a name: {names}")
+    if priors is not None:
+        from agents.estimators import resolve_priors
+
+        resolve_priors(priors)  # an unknown preset is named before any job runs
     base = clean_base(specs, env_id, env_kwargs)
-    settings = robustness_settings(specs, env_id, base, sources, estimators, seeds)
+    settings = robustness_settings(specs, env_id, base, sources, estimators, seeds, priors)
     with tempfile.TemporaryDirectory() as temporary:
         folder = Path(out_dir) if out_dir is not None else Path(temporary)
         _check_folder(folder, settings, resume)
@@ -288,13 +308,16 @@ def run_robustness(
             for j, source in enumerate(sources)
         ]
         scores = _run_jobs(
-            jobs, env_id, base, seeds, estimators, processes, ray_address, progress, note
-        )
+            jobs, env_id, base, (seeds, priors), estimators, processes, ray_address, progress,
+            note,
+        )  # fmt: skip
     return summarize(scores, names, sources, estimators, env_id, seeds)
 
 
-def _run_jobs(jobs, env_id, base, seeds, estimators, processes, ray_address, progress, note):
-    """Every job not finished yet, each saved as it finishes; {(name, source): scores}."""
+def _run_jobs(jobs, env_id, base, episodes, estimators, processes, ray_address, progress, note):
+    """Every job not finished yet, each saved as it finishes; {(name, source): scores}
+    (``episodes``: the seeds and the estimators' priors)."""
+    seeds, priors = episodes
     scores = {}
     for _, name, source, path in jobs:
         if path.exists():
@@ -312,7 +335,7 @@ def _run_jobs(jobs, env_id, base, seeds, estimators, processes, ray_address, pro
         scores[(name, source)] = per
         report(len(scores), total, f"{name} in {source}")
 
-    arguments = [(s, n, env_id, base, w, seeds, estimators, 1) for s, n, w, _ in todo]
+    arguments = [(s, n, env_id, base, w, seeds, estimators, 1, priors) for s, n, w, _ in todo]
     if ray_address is not None and todo:
         import ray
 
@@ -338,7 +361,9 @@ def _run_jobs(jobs, env_id, base, seeds, estimators, processes, ray_address, pro
     else:
         for spec, name, source, path in todo:
             job = (spec, name, source, path)
-            finished(job, _run_world(spec, name, env_id, base, source, seeds, estimators, None))
+            finished(
+                job, _run_world(spec, name, env_id, base, source, seeds, estimators, None, priors)
+            )
     return scores
 
 
@@ -370,9 +395,28 @@ def summarize(scores, names, sources, estimators, env_id, seeds) -> dict[str, An
                         "clean_eps_I_median": _median(clean["eps_I"]),
                         "clean_eps_shape_median": _median(clean["eps_shape"]),
                         "clean_eps_Iinv_m_median": _median(clean["eps_Iinv_m"]),
+                        **_posterior_row(s),
                     }
                 )
     return {"env_id": env_id, "seeds": [seeds[0], seeds[1]], "rows": rows}
+
+
+def _posterior_row(s: dict[str, Any]) -> dict[str, Any]:
+    """`POSTERIOR_ROW_KEYS` of one job's scores of one estimator (None where it has no
+    priors, or the job predates them)."""
+    from agents.estimators import _ratio_rms
+
+    converged = s.get("converged")
+    row = dict.fromkeys(POSTERIOR_ROW_KEYS)
+    if converged is not None:
+        row["converged_fraction"] = float(np.mean(converged))
+    if s.get("posterior_I") is not None:
+        row["posterior_I_median"] = _median(s["posterior_I"])
+        row["posterior_shape_median"] = _median(s["posterior_shape"])
+        row["eps_I_over_posterior_rms"] = _ratio_rms(s["eps_I"], s["posterior_I"])
+        row["eps_shape_over_posterior_rms"] = _ratio_rms(s["eps_shape"], s["posterior_shape"])
+        row["white_fraction"] = float(np.mean(s["white"]))
+    return row
 
 
 def load_summary(path: Path) -> dict[str, Any]:
@@ -383,7 +427,8 @@ def load_summary(path: Path) -> dict[str, Any]:
     except (OSError, ValueError) as error:
         raise ValueError(f"--from-json {str(path)!r}: cannot read it as JSON ({error})") from None
     ok = isinstance(summary, dict) and {"env_id", "seeds", "rows"} <= set(summary)
-    if not ok or any(not isinstance(r, dict) or set(r) != set(ROW_KEYS) for r in summary["rows"]):
+    shapes = (set(ROW_KEYS), set(ROW_KEYS) | set(POSTERIOR_ROW_KEYS))
+    if not ok or any(not isinstance(r, dict) or set(r) not in shapes for r in summary["rows"]):
         raise ValueError(f"--from-json {str(path)!r}: not a robustness summary (see --json)")
     return summary
 

@@ -228,6 +228,28 @@ def add_quiet(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_priors(parser: argparse.ArgumentParser) -> None:
+    """``--priors NAME``: the calibrated estimators' priors, an error preset's name."""
+    parser.add_argument(
+        "--priors", metavar="NAME",
+        help="the priors of the estimators that model the calibration (map): an error "
+        "preset's bounds (e.g. flight), whatever the world; default: the world's own bounds "
+        "(none in the clean world)",
+    )  # fmt: skip
+
+
+def check_priors(parser: argparse.ArgumentParser, name: str | None) -> None:
+    """An argparse error naming an unknown ``--priors`` preset (with a suggestion)."""
+    if name is None:
+        return
+    from massprops_env.config import error_preset
+
+    try:
+        error_preset(name)
+    except ValueError as error:
+        parser.error(f"--priors: {error}")
+
+
 def check_ray(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str | None:
     """The Ray address to use (``"local"`` for a local Ray), or None without ``--ray``;
     argparse errors for ``--address`` without ``--ray`` and ``--ray`` with ``--processes``.

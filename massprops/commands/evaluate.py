@@ -11,12 +11,14 @@ from massprops.arguments import (
     add_json,
     add_out,
     add_plant_arguments,
+    add_priors,
     add_processes,
     add_quiet,
     add_ray,
     add_seeds,
     check_output_dir,
     check_output_file,
+    check_priors,
     check_ray,
     resolve_env,
     split_legacy_ray_address,
@@ -55,6 +57,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         "(comma-separated: lse, bias_compensated, ml) and report each beside the episodes' "
         "Cramér-Rao bounds (default: the env's own LSE only)",
     )
+    add_priors(parser)
     add_quiet(parser)
     return parser
 
@@ -81,12 +84,13 @@ def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int
     env_id, env_kwargs = resolve_env(
         parser, args, trained[0] if trained else INERTIA_ENV_ID, trained[1] if trained else None
     )
+    check_priors(parser, args.priors)
     ray_address = check_ray(parser, args)
     try:
         with Progress("evaluate", "policies", quiet=args.quiet) as progress:
             summary = evaluate_and_report(
                 args.policies, env_id, env_kwargs, args.seeds, args.out, args.processes,
-                estimators, ray_address, progress,
+                estimators, ray_address, progress, priors=args.priors,
             )  # fmt: skip
     except ValueError as error:
         parser.error(str(error))

@@ -19,11 +19,13 @@ from massprops.arguments import (
     add_json,
     add_out,
     add_plant_arguments,
+    add_priors,
     add_processes,
     add_quiet,
     add_ray,
     check_output_dir,
     check_output_file,
+    check_priors,
     check_ray,
     resolve_env,
     seed_range,
@@ -76,6 +78,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help="continue the interrupted run in DIR with its settings, skipping finished jobs",
     )  # fmt: skip
     add_json(parser, "also write the summary (the rows) as JSON here")
+    add_priors(parser)
     add_processes(parser, "run the jobs")
     add_ray(parser, "every job (a policy in a world)")
     parser.add_argument(
@@ -204,6 +207,8 @@ def main(argv: list[str] | None = None, prog: str = "massprops robustness") -> i
         specs, env_id, env_kwargs, sources, estimators, seeds = _settings(parser, args, stored)
         if args.pairs is not None:
             _check_pairs(parser, args.pairs, specs, estimators)
+        check_priors(parser, args.priors)
+        priors = args.priors if args.priors is not None else (stored or {}).get("priors")
         ray_address = check_ray(parser, args)
         with Progress("robustness", "jobs", quiet=args.quiet) as progress:
             progress.note(f"run folder {out} (an interrupted run continues with --resume {out})")
@@ -212,6 +217,7 @@ def main(argv: list[str] | None = None, prog: str = "massprops robustness") -> i
                     specs, env_id, sources, estimators, seeds, args.processes,
                     env_kwargs=env_kwargs, out_dir=out, resume=args.resume is not None,
                     ray_address=ray_address, progress=progress, note=progress.note,
+                    priors=priors,
                 )  # fmt: skip
             except ValueError as error:
                 parser.error(str(error))

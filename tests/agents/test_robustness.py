@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from agents.robustness import (
+    POSTERIOR_ROW_KEYS,
     ROW_KEYS,
     SOURCES,
     format_tables,
@@ -44,12 +45,45 @@ def test_rows_follow_the_schema_and_carry_the_clean_values(summary):
     assert summary["seeds"] == list(SEEDS)
     assert len(summary["rows"]) == 2 * 4 * 4
     for row in summary["rows"]:
-        assert tuple(row) == ROW_KEYS
+        assert tuple(row) == ROW_KEYS + POSTERIOR_ROW_KEYS
+        assert 0 <= row["converged_fraction"] <= 1
+        assert row["posterior_I_median"] is None  # no estimator here has priors
         clean = _row(summary, row["policy"], row["estimator"], "clean")
         assert row["clean_eps_I_median"] == clean["eps_I_median"]
         assert row["clean_eps_shape_median"] == clean["eps_shape_median"]
         assert row["eps_R_median"] is None  # the inertia env
     json.dumps(summary, allow_nan=False)
+
+
+def test_map_rows_carry_the_posterior_and_priors_set_apart_from_the_world():
+    """``map``'s rows hold its posterior bounds, its errors over them, and its converged and
+    white fractions. Its priors are the world's bounds by default (none in the clean world);
+    ``priors="flight"`` gives it the flight preset's in every world, the clean one included,
+    where the bound is then far above what it reaches (the calibration is in fact perfect)."""
+    seeds = (100000, 4)
+    worlds = ("clean", "flight")
+    own = run_robustness(["triple"], INERTIA_ENV_ID, worlds, ("ml", "map"), seeds)
+    flight = run_robustness(
+        ["triple"], INERTIA_ENV_ID, worlds, ("ml", "map"), seeds, priors="flight"
+    )
+    for result in (own, flight):
+        assert _row(result, "triple", "ml", "flight")["posterior_I_median"] is None
+        row = _row(result, "triple", "map", "flight")
+        assert 0.8 < row["posterior_I_median"] < 2.0 and 0.05 < row["posterior_shape_median"] < 1
+        assert 0.3 < row["eps_I_over_posterior_rms"] < 3
+        assert 0 <= row["white_fraction"] <= 1 and row["converged_fraction"] >= 0.75
+        json.dumps(result, allow_nan=False)
+    # In the flight world the world's bounds are the flight preset's: the same numbers there
+    # (the clean columns differ: they are the clean world's, with its own priors).
+    same = [k for k in ROW_KEYS + POSTERIOR_ROW_KEYS if not k.startswith("clean_")]
+    a, b = _row(own, "triple", "map", "flight"), _row(flight, "triple", "map", "flight")
+    assert {k: a[k] for k in same} == {k: b[k] for k in same}
+    clean_own = _row(own, "triple", "map", "clean")
+    clean_flight = _row(flight, "triple", "map", "clean")
+    assert clean_flight["posterior_I_median"] > 20 * clean_own["posterior_I_median"]
+    assert clean_flight["eps_I_over_posterior_rms"] < 0.2
+    with pytest.raises(ValueError, match="unknown error preset 'flihgt'"):
+        run_robustness(["triple"], INERTIA_ENV_ID, worlds, ("map",), seeds, priors="flihgt")
 
 
 def test_an_unmodelled_bias_hurts_the_ml_and_a_modelled_one_does_not(summary):

@@ -75,6 +75,21 @@ def test_the_old_ray_address_is_a_deprecated_alias_and_a_dead_address_fails_firs
         assert ("deprecated; use --ray --address 127.0.0.1:1" in err) == ("--address" not in argv)
 
 
+def test_priors_give_map_the_flight_bounds_in_the_clean_world(tmp_path):
+    """``--priors flight``: map assumes the flight hardware's bounds in a world without
+    errors; its posterior bound is then the flight world's, near the thrust prior, while
+    plain map (the clean world's own bounds: none) has the clean bound."""
+    common = ["triple", "--seeds", "100000:3", "--estimators", "map", "--quiet", "--json"]
+    assert main([*common, str(tmp_path / "flight.json"), "--priors", "flight"]) == 0
+    assert main([*common, str(tmp_path / "own.json")]) == 0
+    flight, own = (
+        json.loads((tmp_path / f"{name}.json").read_text())["policies"]["triple"]["estimators"]
+        for name in ("flight", "own")
+    )
+    assert 0.8 < flight["map"]["posterior_I_median"] < 2.0
+    assert own["map"]["posterior_I_median"] < 0.1 * flight["map"]["posterior_I_median"]
+
+
 @pytest.mark.slow
 def test_ray_tasks_give_the_numbers_of_processes_digit_for_digit(tmp_path, monkeypatch):
     import ray
@@ -104,6 +119,7 @@ def test_ray_tasks_give_the_numbers_of_processes_digit_for_digit(tmp_path, monke
         (["triple", "--env-kwarg", "plant=big"], "plant='big'"),
         (["triple", "--env-config", "fligth"], "did you mean 'flight'"),
         (["triple", "--env-config", "no/such.yaml"], "does not exist"),
+        (["triple", "--priors", "fligth"], "--priors: unknown error preset 'fligth' (did you"),
         (["triple", "--env-config", "flight", "--env-id", "MassProps/SaferMassProps-v0"],
          "disagree"),
         (["triple", "--processes", "0"], "--processes"),

@@ -116,6 +116,7 @@ def test_resume_of_a_folder_that_is_no_robustness_run_is_an_error(tmp_path, make
         (["--ray", "--address", "somewhere"], "expected HOST:PORT"),
         (["--address", "127.0.0.1:1"], "add --ray"),
         (["triple", "--pairs", "triple:kalman"], "not a pair of this run"),
+        (["triple", "--priors", "fligth"], "--priors: unknown error preset 'fligth' (did you"),
     ],
 )
 def test_bad_arguments_are_argparse_errors_naming_them(argv, message, tmp_path, capsys):
