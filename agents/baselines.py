@@ -84,9 +84,27 @@ def final_scores(env_config: EnvConfig, eps_i, eps_r, violated) -> np.ndarray:
     return np.where(violated, hi, score)
 
 
-OBJECTIVES = ("lse", "crlb")
-"""What an open-loop timeline is optimized for: the onboard LSE's final error, or the final
-Cramér–Rao bound of the data (A-optimal design: what an efficient estimator can reach)."""
+OBJECTIVES = ("lse", "crlb", "posterior")
+"""What an open-loop timeline is optimized for: the onboard LSE's final error, the final
+Cramér–Rao bound of the data (A-optimal design: what an efficient estimator can reach), or
+the final posterior (Van Trees) bound under priors on the jets' and the gyro's calibration
+(what any estimator can reach when they are uncertain)."""
+
+POSTERIOR_FALLBACK_PRIORS = "flight"
+"""The priors of the posterior objective in a world that puts none in play (the clean one):
+the flight preset's error bounds, the hardware's specification."""
+
+
+def _posterior_scores(env_config: EnvConfig, final: dict, violated) -> np.ndarray:
+    """The posterior objective per episode: the mean of log10 posterior_I, posterior_shape
+    (and posterior_R in the full env), each clipped as in `final_scores`, the cap where
+    ``violated`` (the "posterior" reward's e at the episode's end)."""
+    lo, hi = np.log10(env_config.error_floor_percent), np.log10(env_config.error_cap_percent)
+    keys = ("posterior_I", "posterior_shape") + (
+        ("posterior_R",) if env_config.estimate_com else ()
+    )
+    logs = [np.clip(np.log10(np.maximum(final[k], 1e-300)), lo, hi) for k in keys]
+    return np.where(violated, hi, np.mean(logs, axis=0))
 
 
 def evaluate_sequences(
@@ -98,16 +116,22 @@ def evaluate_sequences(
     Returns each env's `final_scores` of its first episode (N,), an episode whose peak |w|
     exceeded ``rate_margin`` x the rate limit counting as violated. With ``objective="crlb"``
     the scores are of the final bounds (``crlb_I``, ``crlb_R``: the env must track the
-    information) instead of the errors. With the env's rate shield, ``shielded`` (N, T) bool,
-    if given, receives which of each episode's actions the shield flew as coasts.
+    information) instead of the errors; with ``objective="posterior"`` of the final
+    posterior bounds (`_posterior_scores`: the env must follow them). With the env's rate
+    shield, ``shielded`` (N, T) bool, if given, receives which of each episode's actions the
+    shield flew as coasts.
     """
-    keys = ("eps_I", "eps_R") if objective == "lse" else ("crlb_I", "crlb_R")
+    if objective == "posterior":
+        keys = ("posterior_I", "posterior_shape", "posterior_R")
+    else:
+        keys = ("eps_I", "eps_R") if objective == "lse" else ("crlb_I", "crlb_R")
     n, steps = env.num_envs, env.config.max_episode_steps
     if actions.shape[:2] != (n, steps):
         raise ValueError(f"actions must start with shape {(n, steps)}, got {actions.shape}")
     env.reset(seed=[int(s) for s in seeds])
     done = np.zeros(n, dtype=bool)
     eps_i, eps_r, violated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
+    figures = {key: np.zeros(n) for key in keys}
     limit = rate_margin * env.config.rate_limit_deg_s
     if shielded is not None:
         shielded[:] = False
@@ -120,6 +144,14 @@ def evaluate_sequences(
         ended = (terminated | truncated) & ~done
         if ended.any():
             final = info["final_info"]
+            if objective == "posterior" and keys[0] not in final:
+                raise ValueError(
+                    "objective='posterior' needs an env that follows the posterior bounds "
+                    "(track_information=True and priors in play)"
+                )
+            for key in keys:
+                if key in final:
+                    figures[key][ended] = final[key][ended]
             eps_i[ended] = final[keys[0]][ended]
             if keys[1] in final:
                 eps_r[ended] = final[keys[1]][ended]
@@ -129,6 +161,8 @@ def evaluate_sequences(
             done |= ended
         if done.all():
             break
+    if objective == "posterior":
+        return _posterior_scores(env.config, figures, violated)
     return final_scores(env.config, eps_i, eps_r if env.config.estimate_com else None, violated)
 
 
@@ -244,6 +278,7 @@ def optimize_openloop(
     seed: int = 0,
     plant_seed_base: int = TRAINING_SEED_BASE,
     objective: str = "lse",
+    priors: str | None = None,
     verbose: bool = False,
 ) -> OpenLoopPlan:
     """Optimize a jet timeline by the cross-entropy method on ``n_plants`` training plants.
@@ -287,7 +322,11 @@ def optimize_openloop(
         plant_seed_base: first training-plant seed (keep it away from evaluation seeds).
         objective: "lse" (the onboard LSE's final error) or "crlb" (the final Cramér–Rao
             bound: optimal experiment design for an efficient estimator; the ``oed``
-            baseline).
+            baseline) or "posterior" (the final posterior bound under calibration priors;
+            the ``oed_posterior`` baseline).
+        priors: the posterior objective's priors (an error preset's name); None: the
+            world's own error bounds, or `POSTERIOR_FALLBACK_PRIORS` in a world without
+            errors.
         verbose: print the progress of every generation.
 
     Returns:
@@ -311,7 +350,14 @@ def optimize_openloop(
         raise ValueError(f"objective={objective!r}: must be one of {OBJECTIVES}")
     started = time.perf_counter()
     kwargs = resolve_env_kwargs(env_id, env_kwargs)
-    tracking = {"track_information": True} if objective == "crlb" else {}
+    tracking = {"track_information": True} if objective != "lse" else {}
+    if objective == "posterior":
+        if priors is None and EnvConfig.from_kwargs(**kwargs).calibration_priors() is None:
+            priors = POSTERIOR_FALLBACK_PRIORS
+        if priors is not None:
+            tracking["priors"] = priors
+    elif priors is not None:
+        raise ValueError(f"priors={priors!r}: only the 'posterior' objective takes priors")
     env = SaferVectorEnv(
         num_envs=population * n_plants, **{**kwargs, **tracking}, autoreset_mode="SameStep"
     )
@@ -364,6 +410,8 @@ def optimize_openloop(
         "initial_coast_prob": initial_coast_prob, "rate_margin": rate_margin, "seed": seed,
         "plant_seed_base": plant_seed_base, "objective": objective,
     }  # fmt: skip
+    if objective == "posterior":
+        settings["priors"] = tracking.get("priors")
     return OpenLoopPlan(
         env_id=env_id,
         env_kwargs=kwargs,
@@ -799,7 +847,9 @@ class GreedyPolicy:
 # Registry
 # ----------------------------------------------------------------------------------------------
 
-BASELINES = ("greedy", "openloop", "oed", "greedy_crlb")
+BASELINES = ("greedy", "openloop", "oed", "greedy_crlb", "oed_posterior")
+PLAN_NAMES = {"lse": "openloop", "crlb": "oed", "posterior": "oed_posterior"}
+"""The baseline a loaded plan is named after, by its objective."""
 
 
 def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = None, **options):
@@ -811,6 +861,8 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = No
       ``save_path=...`` the plan is saved there.
     - ``"oed"``: as ``"openloop"`` with ``objective="crlb"``: the timeline optimized for the
       final Cramér–Rao bound (optimal experiment design) instead of the LSE's error.
+    - ``"oed_posterior"``: as ``"openloop"`` with ``objective="posterior"``: for the final
+      posterior bound under calibration priors (the world's, else the flight preset's).
     - ``"greedy"``: `GreedyPolicy` (``options`` are its arguments); ``"greedy_crlb"`` the
       same planner scoring the predicted Fisher information of the rates
       (``information="fisher"``).
@@ -828,6 +880,8 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = No
     options = dict(options)
     if name == "oed":
         options.setdefault("objective", "crlb")
+    if name == "oed_posterior":
+        options.setdefault("objective", "posterior")
     plan_path, save_path = options.pop("plan_path", None), options.pop("save_path", None)
     if plan_path is not None:
         if options:
@@ -851,4 +905,5 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = No
         plan = optimize_openloop(env_id, env_kwargs, **options)
         if save_path is not None:
             plan.save(save_path)
-    return OpenLoopPolicy(plan, name="oed" if plan.settings.get("objective") == "crlb" else name)
+    objective = plan.settings.get("objective", "lse")
+    return OpenLoopPolicy(plan, name=PLAN_NAMES.get(objective, name))

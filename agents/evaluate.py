@@ -19,7 +19,8 @@ the run's env config is used; an RLlib run folder or checkpoint from ``massprops
 paper's maneuvers), "random", "coast", "openloop" (a CEM-optimized jet timeline from
 training plants; or the path of a saved plan .json), "greedy" (a model-based information
 planner), and for the information limit "oed" (the timeline optimized for the Cramér–Rao
-bound) and "greedy_crlb" (the planner scoring the Fisher information of the rates).
+bound), "greedy_crlb" (the planner scoring the Fisher information of the rates) and
+"oed_posterior" (the timeline optimized for the posterior bound under calibration priors).
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ from massprops_env.config import ERROR_FIELDS, EnvConfig
 
 SCRIPTED = ("single", "triple", "thrusting")
 SIMPLE = ("random", "coast")
-PLANNERS = ("openloop", "greedy", "oed", "greedy_crlb")
+PLANNERS = ("openloop", "greedy", "oed", "greedy_crlb", "oed_posterior")
 KNOWN_NAMES = SCRIPTED + SIMPLE + PLANNERS
 REFERENCE = "triple"
 RESULT_KEYS = (

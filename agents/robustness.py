@@ -117,7 +117,7 @@ def clean_base(
     return world_kwargs(base, CLEAN) | {"record_episode": False}
 
 
-PLANNED = ("openloop", "oed")
+PLANNED = ("openloop", "oed", "oed_posterior")
 """Policies whose plans are optimized once, before the jobs, and replayed in every world."""
 
 

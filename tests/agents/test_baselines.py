@@ -275,6 +275,44 @@ def test_oed_optimizes_the_bound_where_openloop_optimizes_the_lse_error():
         optimize_openloop(INERTIA_ENV_ID, {}, objective="eps", **TINY)
 
 
+def test_oed_posterior_optimizes_the_posterior_bound_under_the_calibration_priors():
+    """The CEM with the final posterior bound as its objective: in the clean world under
+    the flight preset's bounds (the fallback priors), in the flight world under its own.
+    With one generation the searches draw the same candidates, so its plan's posterior
+    score on the training plants is the lowest of them, at most the Cramér–Rao plan's."""
+    from agents.baselines import POSTERIOR_FALLBACK_PRIORS, evaluate_sequences
+    from massprops_env.config import error_preset
+
+    settings = {**TINY, "generations": 1}
+    posterior = optimize_openloop(INERTIA_ENV_ID, {}, seed=3, objective="posterior", **settings)
+    crlb = optimize_openloop(INERTIA_ENV_ID, {}, seed=3, objective="crlb", **settings)
+    assert posterior.settings["priors"] == POSTERIOR_FALLBACK_PRIORS == "flight"
+    env = _env(INERTIA_ENV_ID, 4, track_information=True, priors="flight")
+    seeds = list(posterior.plant_seeds)
+
+    def score(plan):
+        actions = np.repeat(plan.actions[None], 4, axis=0)
+        return np.median(evaluate_sequences(env, seeds, actions, 0.95, objective="posterior"))
+
+    assert score(posterior) == pytest.approx(posterior.objective)
+    assert score(posterior) <= score(crlb)
+    assert 0.0 < 10**posterior.objective < 5.0  # percent: near the thrust prior
+    policy = make_baseline("oed_posterior", INERTIA_ENV_ID, {}, seed=3, **settings)
+    assert policy.name == "oed_posterior"
+    np.testing.assert_array_equal(policy.plan.actions, posterior.actions)
+    flight = optimize_openloop(
+        INERTIA_ENV_ID, error_preset("flight"), seed=3, objective="posterior", **settings
+    )
+    assert flight.settings["priors"] is None  # the world's own bounds
+    with pytest.raises(ValueError, match="only the 'posterior' objective takes priors"):
+        optimize_openloop(INERTIA_ENV_ID, {}, objective="crlb", priors="flight", **TINY)
+    with pytest.raises(ValueError, match="follows the posterior"):
+        evaluate_sequences(
+            _env(INERTIA_ENV_ID, 4, track_information=True), seeds,
+            np.zeros((4, 60), dtype=np.int64), objective="posterior",
+        )  # fmt: skip
+
+
 def test_greedy_crlb_plans_for_the_fisher_information_and_gets_a_lower_bound():
     """The planner scoring the rates' Fisher information ends with a lower bound than the
     one scoring the LSE's regressor, on the same plants, within the budget and the limit."""
