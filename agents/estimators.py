@@ -422,14 +422,14 @@ def summarize(
             "eps_I_p90": float(np.percentile(result.eps_I, 90)),
             "eps_R_median": None,
             "eps_R_rms": None,
-            "eps_I_over_crlb_rms": _ratio_rms(result.eps_I, crlb_I),
+            "eps_I_over_crlb_rms": ratio_rms(result.eps_I, crlb_I),
             "eps_R_over_crlb_rms": None,
             "converged_fraction": float(np.mean(result.converged)),
         }
         if result.eps_R is not None and crlb_R is not None:
             entry["eps_R_median"] = float(np.median(result.eps_R))
             entry["eps_R_rms"] = _rms(result.eps_R)
-            entry["eps_R_over_crlb_rms"] = _ratio_rms(result.eps_R, crlb_R)
+            entry["eps_R_over_crlb_rms"] = ratio_rms(result.eps_R, crlb_R)
         if result.posterior_I is not None:
             entry.update(_posterior_summary(result))
         out["estimators"][name] = entry
@@ -450,12 +450,12 @@ def _posterior_summary(result: EstimatorEpisodes) -> dict[str, Any]:
         "posterior_I_median": _finite(np.median(result.posterior_I)),
         "posterior_shape_median": _finite(np.median(result.posterior_shape)),
         "posterior_R_median": None if posterior_r is None else _finite(np.median(posterior_r)),
-        "eps_I_over_posterior_rms": _ratio_rms(result.eps_I, result.posterior_I),
-        "eps_shape_over_posterior_rms": _ratio_rms(result.eps_shape, result.posterior_shape),
+        "eps_I_over_posterior_rms": ratio_rms(result.eps_I, result.posterior_I),
+        "eps_shape_over_posterior_rms": ratio_rms(result.eps_shape, result.posterior_shape),
         "eps_R_over_posterior_rms": (
             None
             if posterior_r is None or result.eps_R is None
-            else _ratio_rms(result.eps_R, posterior_r)
+            else ratio_rms(result.eps_R, posterior_r)
         ),
         "white_fraction": float(np.mean(result.white)),
     }
@@ -465,7 +465,7 @@ def _finite(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
 
-def _ratio_rms(eps: np.ndarray, bound: np.ndarray) -> float | None:
+def ratio_rms(eps: np.ndarray, bound: np.ndarray) -> float | None:
     """RMS over episodes of eps / the episode's own bound (finite, positive bounds only)."""
     ok = np.isfinite(bound) & (bound > 0)
     return _rms(eps[ok] / bound[ok]) if ok.any() else None

@@ -404,7 +404,7 @@ def summarize(scores, names, sources, estimators, env_id, seeds) -> dict[str, An
 def _posterior_row(s: dict[str, Any]) -> dict[str, Any]:
     """`POSTERIOR_ROW_KEYS` of one job's scores of one estimator (None where it has no
     priors, or the job predates them)."""
-    from agents.estimators import _ratio_rms
+    from agents.estimators import ratio_rms
 
     converged = s.get("converged")
     row = dict.fromkeys(POSTERIOR_ROW_KEYS)
@@ -413,8 +413,8 @@ def _posterior_row(s: dict[str, Any]) -> dict[str, Any]:
     if s.get("posterior_I") is not None:
         row["posterior_I_median"] = _median(s["posterior_I"])
         row["posterior_shape_median"] = _median(s["posterior_shape"])
-        row["eps_I_over_posterior_rms"] = _ratio_rms(s["eps_I"], s["posterior_I"])
-        row["eps_shape_over_posterior_rms"] = _ratio_rms(s["eps_shape"], s["posterior_shape"])
+        row["eps_I_over_posterior_rms"] = ratio_rms(s["eps_I"], s["posterior_I"])
+        row["eps_shape_over_posterior_rms"] = ratio_rms(s["eps_shape"], s["posterior_shape"])
         row["white_fraction"] = float(np.mean(s["white"]))
     return row
 
