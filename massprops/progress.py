@@ -58,6 +58,9 @@ class Progress:
         bar: a tqdm bar (True), plain lines (False), or a bar if ``stream`` is a terminal and
             tqdm is installed (None).
         clock: the time source, s (monotonic; tests pass their own).
+        time_limit: the work stops after this many seconds from the first call whatever is
+            left (a training's wall-time limit): the time left is then the sooner of the two,
+            and says so.
     """
 
     def __init__(
@@ -70,6 +73,7 @@ class Progress:
         interval: float = 10.0,
         bar: bool | None = None,
         clock: Callable[[], float] = time.monotonic,
+        time_limit: float | None = None,
     ):
         self.title = title
         self.unit = unit
@@ -77,6 +81,7 @@ class Progress:
         self.stream = sys.stderr if stream is None else stream
         self.interval = interval
         self.clock = clock
+        self.time_limit = time_limit
         tqdm = _tqdm()
         if bar is None:
             isatty = getattr(self.stream, "isatty", None)
@@ -127,7 +132,12 @@ class Progress:
             rate = advanced / elapsed
             text += f", {_rate(rate)} {self.unit}/s"
             if done < total:
-                text += f", {format_duration((total - done) / rate)} left"
+                left = (total - done) / rate
+                if self.time_limit is not None and self.time_limit - elapsed < left:
+                    left = self.time_limit - elapsed
+                    text += f", {format_duration(left)} left (time limit)"
+                else:
+                    text += f", {format_duration(left)} left"
         if done >= total and elapsed > 0:
             text += f", done in {format_duration(elapsed)}"
         if label:

@@ -141,7 +141,8 @@ def main(argv: list[str] | None = None, prog: str = "massprops train") -> int:
         else:
             from agents.train import train
 
-            with Progress("train", "steps", quiet=args.quiet) as progress:
+            limit = 60.0 * config.time_limit_minutes if config.time_limit_minutes > 0 else None
+            with Progress("train", "steps", quiet=args.quiet, time_limit=limit) as progress:
                 summary = train(config, run_dir, command=command, resume=args.resume,
                                 progress=progress)  # fmt: skip
     except ValueError as error:

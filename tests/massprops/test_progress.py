@@ -59,3 +59,17 @@ def test_durations_read_naturally():
     assert format_duration(42.4) == "42 s"
     assert format_duration(185) == "3 min 05 s"
     assert format_duration(7620) == "2 h 07 min"
+
+
+def test_a_time_limit_shortens_the_time_left_and_says_so():
+    stream, clock = io.StringIO(), Clock()
+    progress = Progress("train", "steps", stream=stream, clock=clock, bar=False, time_limit=60.0)
+    progress(0, 1000)
+    clock.now = 10.0
+    # 10 steps/s: 990 steps would take 99 s, but the limit stops the run 50 s from now
+    assert (
+        progress.line(100, 1000)
+        == "train: 100/1,000 steps (10 %), 10 steps/s, 50 s left (time limit)"
+    )
+    progress.time_limit = 200.0
+    assert progress.line(100, 1000).endswith(", 1 min 30 s left")
