@@ -87,9 +87,18 @@ def parse_sources(text: str) -> tuple[str, ...]:
 
 
 def world_kwargs(base: dict[str, Any], source: str) -> dict[str, Any]:
-    """``base`` env kwargs with the error fields of world ``source`` (recorded episodes)."""
+    """``base`` env kwargs with the error fields of world ``source`` (recorded episodes).
+
+    A policy trained with the "posterior" reward flies a world without calibration errors
+    (the clean one, where its priors would be none) with the "information" reward instead:
+    the reward steers no trained or scripted policy and the observation is the same, so its
+    actions are too; the estimators' priors are set apart (``priors``)."""
     preset = error_preset("paper" if source == CLEAN else source)
-    return EnvConfig.from_kwargs(base, **preset, record_episode=True).as_kwargs()
+    kwargs = {**base, **preset, "record_episode": True}
+    if kwargs.get("reward_mode") == "posterior" and kwargs.get("priors") is None:
+        if EnvConfig.from_kwargs(kwargs, reward_mode="information").calibration_priors() is None:
+            kwargs["reward_mode"] = "information"
+    return EnvConfig.from_kwargs(kwargs).as_kwargs()
 
 
 def clean_base(

@@ -207,3 +207,34 @@ def test_resume_refuses_other_settings_and_other_folders(tmp_path):
         run_robustness(
             ["triple"], INERTIA_ENV_ID, ("clean",), ("lse",), (0, 2), out_dir=other, resume=True
         )
+
+
+def test_a_posterior_trained_policy_flies_the_clean_world_with_the_same_observation():
+    from agents.robustness import world_kwargs
+    from massprops_env.config import error_preset
+
+    base = {**error_preset("flight"), "reward_mode": "posterior", "observe_estimator": True}
+    clean, flight = world_kwargs(base, "clean"), world_kwargs(base, "flight")
+    assert clean["reward_mode"] == "information" and flight["reward_mode"] == "posterior"
+    # explicit priors keep the posterior reward in any world
+    kept = world_kwargs({**base, "priors": "flight"}, "clean")
+    assert kept["reward_mode"] == "posterior"
+
+
+def test_the_reward_mode_leaves_the_observation_alone():
+    from agents.robustness import world_kwargs
+    from massprops_env.config import error_preset
+    from massprops_env.vector_env import SaferVectorEnv
+
+    base = {**error_preset("flight"), "reward_mode": "posterior", "observe_estimator": True}
+    kwargs = world_kwargs(base, "flight")
+    envs = [
+        SaferVectorEnv(num_envs=2, **{**kwargs, "reward_mode": mode})
+        for mode in ("posterior", "information")
+    ]
+    observations = [env.reset(seed=3)[0] for env in envs]
+    actions = np.random.default_rng(0).integers(0, envs[0].single_action_space.n, (8, 2))
+    for action in actions:
+        np.testing.assert_array_equal(observations[0], observations[1])
+        observations = [env.step(action)[0] for env in envs]
+    np.testing.assert_array_equal(observations[0], observations[1])
