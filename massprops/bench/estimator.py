@@ -192,3 +192,41 @@ def bench_ml(sizes: Sizes, seed: int) -> dict[str, Any]:
         "iterations": int(result.iterations[0]),
         "converged": bool(result.converged[0] and first.converged[0]),
     }
+
+
+def bench_map(sizes: Sizes, seed: int) -> dict[str, Any]:
+    """ms per MAP fit of one 60 s triple spin-up flown in the flight world on the nominal plant
+    (errors and noise from seed ``seed``): `core.map.estimate` whole under the world's priors,
+    its ``ml_bias`` start and the whiteness test included, one body (serial)."""
+    from agents.evaluate import make_policy
+    from agents.rollout import rollout
+    from massprops_env.config import INERTIA_ENV_ID, error_preset
+    from massprops_env.core import map as map_estimator
+    from massprops_env.core.calibration import JetFiring, Priors
+    from massprops_env.core.episodes import stack_recordings
+    from massprops_env.core.information import GyroData
+    from massprops_env.vector_env import SaferVectorEnv
+
+    kwargs = {**error_preset("flight"), "plant": "nominal", "record_episode": True}
+    env = SaferVectorEnv(num_envs=1, autoreset_mode="SameStep", **kwargs)
+    recorded = stack_recordings(rollout(make_policy("triple", INERTIA_ENV_ID, kwargs), env,
+                                        seed=seed).recordings)  # fmt: skip
+    jets = JetFiring.from_commands(env.config.episode_params().model, recorded.moment_origin,
+                                   recorded.force)  # fmt: skip
+    data = GyroData(
+        recorded.measured, recorded.moment_origin, recorded.force, recorded.com, recorded.dt,
+        recorded.noise_sd, recorded.n_substeps, jets,
+    )  # fmt: skip
+    priors = Priors.from_sources(env.config.error_sources())
+    first = map_estimator.estimate(data, priors)  # compile / load the caches
+    times = []
+    for _ in range(sizes.micro_repeats):
+        begin = time.perf_counter()
+        result = map_estimator.estimate(data, priors)
+        times.append(1e3 * (time.perf_counter() - begin))
+    return {
+        "fit_ms": min(times),
+        "repeats_ms": times,
+        "iterations": int(result.iterations[0]),
+        "converged": bool(result.converged[0] and first.converged[0]),
+    }

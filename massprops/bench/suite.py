@@ -54,7 +54,7 @@ from massprops.bench.envs import (
     bench_vector_passive_wait,
     bench_vector_serial,
 )
-from massprops.bench.estimator import bench_estimator, bench_ml
+from massprops.bench.estimator import bench_estimator, bench_map, bench_ml
 from massprops.bench.ppo import bench_ppo
 from massprops.bench.reference import (
     REFERENCE_ATOL,
@@ -109,6 +109,7 @@ TARGETS = (
         "x",
     ),
     Target("ml_fit_ms", "ML fit of one 60 s episode (compiled)", "<=", 20.0, "ms"),
+    Target("map_fit_ms", "MAP fit of one 60 s flight episode (compiled)", "<=", 60.0, "ms"),
     Target("wall_time_s", "whole bench wall time (default sizes)", "<", 120.0, "s"),
 )
 """The targets the bench checks (PASS/MISS), with the measurement each reads."""
@@ -159,6 +160,8 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
     progress("posterior: vector env N = 256 in the flight world with and without its priors")
     posterior = bench_posterior_cost(sizes, seed)
     ml = bench_ml(sizes, seed)
+    progress("MAP fit of a flight episode")
+    map_fit = bench_map(sizes, seed)
     machine = machine_info()  # after the parallel kernels ran (threading layer known)
     ppo = None
     if not skip_ppo:
@@ -178,6 +181,7 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
         "information_step_cost_ratio": information["ratio"],
         "posterior_step_cost_ratio": posterior["ratio"],
         "ml_fit_ms": ml["fit_ms"],
+        "map_fit_ms": map_fit["fit_ms"],
         "estimator_update_python_us": estimator["python_update_us"],
         "estimator_fold_us": estimator["fold_us"],
         "rk4_interval_us": estimator["rk4_interval_us"],
@@ -204,6 +208,7 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
             "information": information,
             "posterior": posterior,
             "ml": ml,
+            "map": map_fit,
             "memory": memory,
             "ppo": ppo,
         },
@@ -382,6 +387,10 @@ def format_report(results: dict[str, Any]) -> str:
         (
             f"ML fit iterations (triple spin-up), converged {d['ml']['converged']}",
             str(d["ml"]["iterations"]),
+        ),
+        (
+            f"MAP fit iterations (flight triple spin-up), converged {d['map']['converged']}",
+            str(d["map"]["iterations"]),
         ),
         ("PPO steps/s (default training config, short run)", _number(r["ppo_steps_per_s"])),
     ]

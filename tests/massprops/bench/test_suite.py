@@ -21,6 +21,7 @@ REQUIRED = (
     "information_step_cost_ratio",
     "posterior_step_cost_ratio",
     "ml_fit_ms",
+    "map_fit_ms",
 )
 
 
