@@ -500,7 +500,33 @@ def format_tables(summary: dict[str, Any], markdown: bool = False) -> str:
             lines.append(cells)
         title = f"median {SCORE_LABELS[score]} %, (x factor over the same pair's clean median)"
         out.append(_render(title, headers, lines, markdown))
+    bounded = [r for r in summary["rows"] if r.get("posterior_I_median") is not None]
+    if bounded:
+        headers = [
+            "policy", "estimator", "world", "bound_I %", "ε(I) %", "RMS ε(I)/bound",
+            "bound_shape %", "ε(shape) %", "RMS ε(shape)/bound", "converged", "white",
+        ]  # fmt: skip
+        lines = [
+            [
+                r["policy"], r["estimator"], r["source"], _g(r["posterior_I_median"]),
+                _g(r["eps_I_median"]), _g(r["eps_I_over_posterior_rms"]),
+                _g(r["posterior_shape_median"]), _g(r["eps_shape_median"]),
+                _g(r["eps_shape_over_posterior_rms"]), _percent(r["converged_fraction"]),
+                _percent(r["white_fraction"]),
+            ]
+            for r in bounded
+        ]  # fmt: skip
+        title = (
+            "the posterior (Van Trees) bound under the estimator's priors beside its error: "
+            "medians %, and the RMS over the episodes of each error over its own bound "
+            "(1 = efficient)"
+        )
+        out.append(_render(title, headers, lines, markdown))
     return "\n\n".join(out)
+
+
+def _percent(fraction: float | None) -> str:
+    return "–" if fraction is None else f"{100 * fraction:.1f} %"
 
 
 def _render(title: str, headers: list[str], rows: list[list[str]], markdown: bool) -> str:
@@ -516,7 +542,7 @@ def _render(title: str, headers: list[str], rows: list[list[str]], markdown: boo
 
 
 def target_lines(summary: dict[str, Any], reference=("triple", "lse")) -> list[str]:
-    """The issue's checks, as read off the summary (printed after the tables)."""
+    """The headline checks, as read off the summary (printed after the tables)."""
     pairs, sources, by_key = _pairs_and_sources(summary)
     lines = []
     if "flight" in sources:

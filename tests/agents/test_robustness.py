@@ -82,6 +82,12 @@ def test_map_rows_carry_the_posterior_and_priors_set_apart_from_the_world():
     clean_flight = _row(flight, "triple", "map", "clean")
     assert clean_flight["posterior_I_median"] > 20 * clean_own["posterior_I_median"]
     assert clean_flight["eps_I_over_posterior_rms"] < 0.2
+    # the tables end with the bound beside the error, one line per map row
+    lines = format_tables(own).splitlines()
+    assert "RMS ε(I)/bound" in lines[-3]
+    assert lines[-2].split()[:3] == ["triple", "map", "clean"]
+    assert lines[-1].split()[:3] == ["triple", "map", "flight"]
+    assert float(lines[-1].split()[3]) == pytest.approx(row["posterior_I_median"], rel=1e-2)
     with pytest.raises(ValueError, match="unknown error preset 'flihgt'"):
         run_robustness(["triple"], INERTIA_ENV_ID, worlds, ("map",), seeds, priors="flihgt")
 
@@ -112,7 +118,8 @@ def test_tables_and_targets_render(summary):
     for label in ("ε(I)", "ε(shape)", "ε(I⁻¹m)", "bias_and_torques", "lse_commands"):
         assert label in text
     markdown = format_tables(summary, markdown=True)
-    assert markdown.count("| policy | estimator |") == 3
+    assert markdown.count("| policy | estimator |") == 3  # no estimator with priors: no bound
+    assert "bound_I" not in text
     lines = target_lines(summary)
     assert any("ml_bias" in line and "bias_and_torques" in line for line in lines)
 
