@@ -1,7 +1,7 @@
 """Run ``massprops bench`` on an earlier commit and on this checkout, one after the other on
 the same machine, and print their figures side by side (with the ratio, this / earlier).
 
-    python scripts/bench_against.py f1e0228 [--json PATH]
+    python scripts/bench_against.py f1e0228 [--json PATH] [--report PATH]
 
 The earlier commit is checked out in a temporary git worktree and run from its own source
 (PYTHONPATH), with the packages installed here; both runs use fresh numba caches (a cache
@@ -31,6 +31,8 @@ KEYS = (
     ("ppo_env_time_fraction", "PPO: share of wall time in the env"),
     ("ppo_steps_per_s", "PPO steps/s (default training config, short run)"),
     ("ml_fit_ms", "ML fit of one 60 s episode, ms"),
+    ("posterior_step_cost_ratio", "env step with / without the posterior terms, N=256"),
+    ("map_fit_ms", "MAP fit of one 60 s flight episode, ms"),
 )
 
 
@@ -42,19 +44,21 @@ def _get(data: dict, dotted: str):
     return data
 
 
-def _bench(source: Path, out: Path) -> dict:
+def _bench(source: Path, out: Path) -> tuple[dict, str]:
+    """The bench's JSON and its printed report, run from ``source``."""
     env = {**os.environ, "PYTHONPATH": str(source)}
-    subprocess.run(
+    done = subprocess.run(
         [sys.executable, "-m", "massprops", "bench", "--json", str(out)],
-        cwd=source, env=env, check=True, stdout=subprocess.DEVNULL,
+        cwd=source, env=env, check=True, stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
-    return json.loads(out.read_text())
+    return json.loads(out.read_text()), done.stdout
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("ref", help="the earlier commit (any git revision)")
     parser.add_argument("--json", type=Path, help="write both runs' JSON here")
+    parser.add_argument("--report", type=Path, help="write this checkout's bench report here")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         before_tree = Path(tmp) / "before"
@@ -63,8 +67,8 @@ def main() -> int:
             cwd=ROOT, check=True, capture_output=True,
         )  # fmt: skip
         try:
-            before = _bench(before_tree, Path(tmp) / "before.json")
-            after = _bench(ROOT, Path(tmp) / "after.json")
+            before, _ = _bench(before_tree, Path(tmp) / "before.json")
+            after, report = _bench(ROOT, Path(tmp) / "after.json")
         finally:
             subprocess.run(
                 ["git", "worktree", "remove", "--force", str(before_tree)],
@@ -84,6 +88,8 @@ def main() -> int:
         f"{load[0]['load_average_1min']['start']:.2f} at the first run's start, "
         f"{load[1]['load_average_1min']['end']:.2f} at the last's end"
     )
+    if args.report:
+        args.report.write_text(report)
     if args.json:
         args.json.write_text(json.dumps({args.ref: before, "this": after}, indent=2) + "\n")
     return 0
