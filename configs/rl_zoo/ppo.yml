@@ -32,6 +32,7 @@ MassProps/SaferInertia-v0:
     observe_estimator: true
     reward_mode: lse
     track_information: false
+    priors: null
     record_episode: false
     gyro_noise_deg_s: 0.1
     gyro_bias_deg_s:
@@ -88,6 +89,7 @@ MassProps/SaferMassProps-v0:
     observe_estimator: true
     reward_mode: lse
     track_information: false
+    priors: null
     record_episode: false
     gyro_noise_deg_s: 0.1
     gyro_bias_deg_s:
