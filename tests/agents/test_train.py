@@ -220,8 +220,16 @@ def test_env_seeding_is_validated_and_frozen_in_the_run_config():
     "path", sorted(Path(__file__).resolve().parents[2].glob("results/*/config.yaml")),
     ids=lambda p: p.parent.name,
 )  # fmt: skip
-def test_committed_runs_say_they_were_trained_with_consecutive_env_seeds(path):
-    assert yaml.safe_load(path.read_text())["env_seeding"] == "consecutive"
+def test_committed_runs_say_how_their_env_seeds_were_drawn(path):
+    """The runs trained before the independent streams say "consecutive" (so they can be
+    reproduced); the later ones "sequence", and their summary lists the seeds that gives."""
+    config = yaml.safe_load(path.read_text())
+    assert config["env_seeding"] in ("consecutive", "sequence")
+    summary_path = path.with_name("summary.json")
+    if config["env_seeding"] == "sequence" and summary_path.exists():
+        summary = json.loads(summary_path.read_text())
+        expected = training_env_seeds(config["seed"], config["n_envs"], "sequence")
+        assert summary["training_env_seeds"] == expected
 
 
 def test_the_validation_of_a_posterior_run_scores_its_posterior_bound(tmp_path):
