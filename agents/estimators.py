@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 BASE_ESTIMATORS = ("lse", "bias_compensated", "ml")
-"""The estimators of the idealised world (the information issue's)."""
+"""The estimators of the idealised world (no jet, gyro or environment errors)."""
 ESTIMATORS = (
     *BASE_ESTIMATORS, "lse_bias", "bias_compensated_bias", "ml_bias", "lse_commands", "map",
 )  # fmt: skip

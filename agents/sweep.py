@@ -518,7 +518,7 @@ def summarize(sweep: SweepConfig, points: list[dict], grid, wall: float) -> dict
         "wall_seconds": wall,
         "trial_train_seconds_sum": sum(trained),
         "concurrency": concurrency,
-        # The issue's measure: wall time against the trials' training time / concurrency.
+        # Ray's cost: wall time against the trials' training time / concurrency.
         "ray_overhead_fraction": (1.0 - ideal / wall) if wall > 0 and trained else None,
         # Against the trials' own schedule (5 trials on 2 slots leave one slot idle at the
         # end whatever the engine): what Ray itself adds.

@@ -85,10 +85,10 @@ CASES = (
 )
 CASE_NAMES = tuple(f"{case.number}{v}" for case in CASES for v in "dn")
 BIAS_CASES = ("4n", "7n", "3n", "1n")
+"""Noise cases re-estimated with the bias-compensated LSE (3n among them: its plain error, 4x
+the paper's one realisation, is the noise bias)."""
 INFORMATION_CASES = ("1n", "3n", "4n", "7n")
 """Noise cases set beside their Cramér–Rao bounds and the output-error ML estimate."""
-"""Noise cases re-estimated with the bias-compensated LSE (3n beyond the issue's list: its plain
-error, 4x the paper's one realisation, is the noise bias)."""
 
 
 def case_of(number: str) -> Case:

@@ -26,7 +26,7 @@ layer, N = 16 and 256 in a fresh process with ``OMP_WAIT_POLICY=PASSIVE``.
 
 Throughputs are the best of several repeats (the machine has 2 cores and often runs a
 training job besides; the best repeat is the least disturbed one); each repeat's value is in
-the JSON. Targets (from the issue) are checked and reported PASS/MISS, with a breakdown of
+the JSON. The project's speed targets are checked and reported PASS/MISS, with a breakdown of
 where the time goes.
 
 The parts are the sibling modules (`massprops.bench.envs`, `estimator`, `reference`,
@@ -70,7 +70,7 @@ _OPS = {">=": operator.ge, "<=": operator.le, "<": operator.lt}
 
 @dataclass(frozen=True)
 class Target:
-    """A target of the issue: ``value <op> bound``."""
+    """A speed target: ``value <op> bound``."""
 
     key: str
     label: str
