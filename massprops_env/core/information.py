@@ -1274,18 +1274,29 @@ def free_bounds(fisher_free, index, theta, layout, precision, targets, out, cova
         for i in range(p):
             for j in range(p):
                 covariance[index[i], index[j]] = cov[i, j]
-    # The inertia block (known entries have no variance).
-    c_ii = np.zeros((6, 6))
-    for a in range(6):
-        for b in range(6):
+    # The inertia's (and c.m.'s) block; known entries have no variance.
+    n_block = 6 + layout.n_com
+    block = np.zeros((n_block, n_block))
+    for a in range(n_block):
+        for b in range(n_block):
             if where[a] >= 0 and where[b] >= 0:
-                c_ii[a, b] = cov[where[a], where[b]]
+                block[a, b] = cov[where[a], where[b]]
+    inertia_bound_figures(theta, block, layout.n_com, out)
+    out[3] = _acceleration_bound(theta, layout, where, cov, targets)
+    return p
+
+
+@njit(cache=True)
+def inertia_bound_figures(theta, cov, n_com, out):
+    """posterior_I, posterior_shape and posterior_R (0 without the c.m.) of the inertia's
+    (and c.m.'s) covariance ``cov`` (6 + n_com square, zero for known entries) into out[:3],
+    percent: RMS relative errors of theta_I, of the shape s = theta_I / tr(I) (C_ss = G_s C_II
+    G_s^T, G_s = (I_6 - s e^T) / tr) and of the c.m."""
     norm_i, trace_i = 0.0, 0.0
     for a in range(6):
         norm_i += theta[a] ** 2
-        trace_i += c_ii[a, a]
+        trace_i += cov[a, a]
     out[0] = 100.0 * math.sqrt(trace_i / norm_i) if norm_i > 0.0 else 0.0
-    # Shape s = theta_I / tr(I): C_ss = G_s C_II G_s^T, G_s = (I_6 - s e^T) / tr.
     trace = theta[0] + theta[1] + theta[2]
     if trace > 0.0:
         gs = np.empty((6, 6))
@@ -1299,18 +1310,15 @@ def free_bounds(fisher_free, index, theta, layout, precision, targets, out, cova
         for a in range(6):
             for b in range(6):
                 for c in range(6):
-                    acc += gs[a, b] * c_ii[b, c] * gs[a, c]
+                    acc += gs[a, b] * cov[b, c] * gs[a, c]
         out[1] = 100.0 * math.sqrt(max(acc, 0.0) / norm_s)
     out[2] = 0.0
-    if layout.n_com > 0:
+    if n_com > 0:
         norm_r, trace_r = 0.0, 0.0
         for k in range(6, 9):
             norm_r += theta[k] ** 2
-            if where[k] >= 0:
-                trace_r += cov[where[k], where[k]]
+            trace_r += cov[k, k]
         out[2] = 100.0 * math.sqrt(trace_r / norm_r) if norm_r > 0.0 else 0.0
-    out[3] = _acceleration_bound(theta, layout, where, cov, targets)
-    return p
 
 
 @njit(cache=True)

@@ -65,7 +65,12 @@ import numpy as np
 from numba import njit
 
 from massprops_env.core.calibration import JetGeometry, Priors
-from massprops_env.core.information import RANK_TOL, jet_forcing_at, pivoted_rank
+from massprops_env.core.information import (
+    RANK_TOL,
+    inertia_bound_figures,
+    jet_forcing_at,
+    pivoted_rank,
+)
 
 UNIT_KINDS = ("jet sets", "jets")
 """What a response unit stands for: one of the action table's jet sets, or one jet."""
@@ -596,7 +601,7 @@ def posterior_figures(post, theta, inertia_inv, units, prior, work) -> int:
             value = acc * scale[at_theta + i] * scale[at_theta + j]
             block[i, j] = value
             block[j, i] = value
-    _inertia_figures(theta, block, prior.n_com, post.figures)
+    inertia_bound_figures(theta, block, prior.n_com, post.figures)
     post.figures[3] = _acceleration_figure(post, inertia_inv, set_units, prior, at_z, p, work)
     post.rank[0] = n_free
     return n_free
@@ -621,39 +626,6 @@ def _cholesky(a, p, floor) -> bool:
                 acc -= a[i, k] * a[j, k]
             a[i, j] = acc / d
     return True
-
-
-@njit(cache=True)
-def _inertia_figures(theta, cov, n_com, out):
-    """posterior_I, posterior_shape and posterior_R (0 without the c.m.) of the inertia's
-    (and c.m.'s) covariance ``cov`` into out[:3], percent (`information.posterior_bounds`)."""
-    norm_i, trace_i = 0.0, 0.0
-    for a in range(6):
-        norm_i += theta[a] ** 2
-        trace_i += cov[a, a]
-    out[0] = 100.0 * math.sqrt(trace_i / norm_i) if norm_i > 0.0 else 0.0
-    trace = theta[0] + theta[1] + theta[2]
-    if trace > 0.0:
-        gs = np.empty((6, 6))
-        norm_s = 0.0
-        for a in range(6):
-            s_a = theta[a] / trace
-            norm_s += s_a * s_a
-            for b in range(6):
-                gs[a, b] = ((1.0 if a == b else 0.0) - (s_a if b < 3 else 0.0)) / trace
-        acc = 0.0
-        for a in range(6):
-            for b in range(6):
-                for c in range(6):
-                    acc += gs[a, b] * cov[b, c] * gs[a, c]
-        out[1] = 100.0 * math.sqrt(max(acc, 0.0) / norm_s)
-    out[2] = 0.0
-    if n_com > 0:
-        norm_r, trace_r = 0.0, 0.0
-        for k in range(6, 9):
-            norm_r += theta[k] ** 2
-            trace_r += cov[k, k]
-        out[2] = 100.0 * math.sqrt(trace_r / norm_r) if norm_r > 0.0 else 0.0
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
