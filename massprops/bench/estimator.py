@@ -168,6 +168,23 @@ def bench_estimator(sizes: Sizes, seed: int) -> dict[str, Any]:
     }
 
 
+def _timed_fit(fit, repeats: int) -> dict[str, Any]:
+    """The best of ``repeats`` timed calls of ``fit()`` (after one that compiles or loads the
+    caches), ms, with the last fit's iterations and whether every fit converged."""
+    first = fit()
+    times = []
+    for _ in range(repeats):
+        begin = time.perf_counter()
+        result = fit()
+        times.append(1e3 * (time.perf_counter() - begin))
+    return {
+        "fit_ms": min(times),
+        "repeats_ms": times,
+        "iterations": int(result.iterations[0]),
+        "converged": bool(result.converged[0] and first.converged[0]),
+    }
+
+
 def bench_ml(sizes: Sizes, seed: int) -> dict[str, Any]:
     """ms per maximum-likelihood fit of one 60 s triple spin-up (noise seed ``seed``, the
     nominal plant): `core.ml.estimate` whole, its LSE starts included, one body (serial)."""
@@ -180,18 +197,7 @@ def bench_ml(sizes: Sizes, seed: int) -> dict[str, Any]:
     )
     data = GyroData.from_record(record, model.gyro.noise_sd)
     fit_model = OutputErrorModel()
-    first = estimate(fit_model, data)  # compile / load the caches
-    times = []
-    for _ in range(sizes.micro_repeats):
-        begin = time.perf_counter()
-        result = estimate(fit_model, data)
-        times.append(1e3 * (time.perf_counter() - begin))
-    return {
-        "fit_ms": min(times),
-        "repeats_ms": times,
-        "iterations": int(result.iterations[0]),
-        "converged": bool(result.converged[0] and first.converged[0]),
-    }
+    return _timed_fit(lambda: estimate(fit_model, data), sizes.micro_repeats)
 
 
 def bench_map(sizes: Sizes, seed: int) -> dict[str, Any]:
@@ -218,15 +224,4 @@ def bench_map(sizes: Sizes, seed: int) -> dict[str, Any]:
         recorded.noise_sd, recorded.n_substeps, jets,
     )  # fmt: skip
     priors = Priors.from_sources(env.config.error_sources())
-    first = map_estimator.estimate(data, priors)  # compile / load the caches
-    times = []
-    for _ in range(sizes.micro_repeats):
-        begin = time.perf_counter()
-        result = map_estimator.estimate(data, priors)
-        times.append(1e3 * (time.perf_counter() - begin))
-    return {
-        "fit_ms": min(times),
-        "repeats_ms": times,
-        "iterations": int(result.iterations[0]),
-        "converged": bool(result.converged[0] and first.converged[0]),
-    }
+    return _timed_fit(lambda: map_estimator.estimate(data, priors), sizes.micro_repeats)
