@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from massprops_env.config import ENV_DEFAULTS, EnvConfig
+from massprops_env.config import ENV_DEFAULTS, EnvConfig, error_preset
 from massprops_env.core.dynamics import propagate
 from massprops_env.core.estimator import EstimatorBatch
 from massprops_env.core.jet_select import command_to_multidiscrete
@@ -463,7 +463,7 @@ class OpenLoopPolicy:
 
 CRITERIA = ("logdet", "min_eig", "trace")
 LOOKAHEADS = ("interval", "coast")
-INFORMATION_MODELS = ("regressor", "fisher")
+INFORMATION_MODELS = ("regressor", "fisher", "posterior")
 COAST_RK4_STEP = 0.05
 """Largest RK4 step of the predicted coast, s (|w| <= ~1 rad/s: h |w| <= 0.05)."""
 
@@ -537,7 +537,11 @@ class GreedyPolicy:
             planner only).
         information: "regressor" (steps 2-3 above: the onboard LSE's information) or
             "fisher" (the ``greedy_crlb`` baseline: the Fisher information of the rates
-            themselves, whose inverse is the Cramér–Rao bound; see `_fisher_scores`).
+            themselves, whose inverse is the Cramér–Rao bound; see `_fisher_scores`) or
+            "posterior" (the ``greedy_posterior`` baseline: the posterior bound under priors
+            on the jets' and the gyro's calibration; see `_posterior_scores_of`).
+        priors: the posterior planner's priors (an error preset's name); None: the world's
+            own error bounds, or `POSTERIOR_FALLBACK_PRIORS` in a world without errors.
         name: the policy's name in evaluations.
     """
 
@@ -553,6 +557,7 @@ class GreedyPolicy:
         per_jet_second: bool = False,
         wait_steps: int | None = None,
         information: str = "regressor",
+        priors: str | None = None,
         name: str = "greedy",
     ):
         if information not in INFORMATION_MODELS:
@@ -579,6 +584,14 @@ class GreedyPolicy:
         ):
             raise ValueError(f"wait_steps={wait_steps!r}: must be None or a non-negative integer")
         self.wait_steps = wait_steps
+        if priors is not None and information != "posterior":
+            raise ValueError(f"priors={priors!r}: only the posterior planner takes priors")
+        if priors is not None:
+            try:
+                error_preset(priors)
+            except ValueError as error:
+                raise ValueError(f"priors={priors!r}: {error}") from None
+        self.priors = priors
         self.name = name
         self.planning_time_s = 0.0
 
@@ -621,7 +634,30 @@ class GreedyPolicy:
             self._twin_info = np.zeros((n, p, p))
             self._last_fired = None
             self._wait = 0
+        if self.information == "posterior":
+            self._reset_posterior(env)
         self.planning_time_s = 0.0
+
+    def _reset_posterior(self, env: SaferVectorEnv) -> None:
+        from massprops_env.core.posterior_planning import make_twins
+
+        config = env.config
+        if self.priors is not None:
+            priors = dataclasses.replace(config, priors=self.priors).calibration_priors()
+        else:
+            fallback = dataclasses.replace(config, priors=POSTERIOR_FALLBACK_PRIORS)
+            priors = config.calibration_priors() or fallback.calibration_priors()
+        if priors is None:
+            raise ValueError(
+                f"priors={self.priors!r}: the posterior planner needs some nonzero prior"
+            )
+        engine = env.engine
+        self._twin_model, self._twins = make_twins(
+            engine.params, engine.table, priors, self.prior_sd, env.num_envs
+        )
+        self._figure_columns = [0, 1, 2] if self._spec.estimate_com else [0, 1]
+        self._last_set = None
+        self._wait = 0
 
     def _score(self, r_aug, extra=None, weight=1.0) -> np.ndarray:
         p = r_aug.shape[-1] - 1
@@ -778,9 +814,49 @@ class GreedyPolicy:
             self._twin_info,
         )  # fmt: skip
 
+    def _posterior_scores_of(self, env, after) -> tuple[np.ndarray, np.ndarray]:
+        """Scores and predicted peak |w| (N, C) of each command by the posterior bound.
+
+        The planner keeps a twin of every body (`core.posterior_planning`): the nominal
+        plant, from rest, under the commands it fired, carrying the running posterior the
+        env's step keeps (so its bound is what the data so far would bound on the nominal
+        plant, under the priors). A candidate adds its interval's samples and, with the coast
+        lookahead, the coast to the episode's end sampled every ``coast_dt`` s (each sample
+        standing for coast_dt / dt). The score is minus the mean over posterior_I and
+        posterior_shape (and posterior_R in the full env) of their log10: the "posterior"
+        reward's figure. ``prior_sd`` is the relative SD of a weak prior on the mass
+        properties that keeps the bound finite before the data determine them.
+        """
+        from massprops_env.core.posterior_planning import (
+            advance_twins,
+            repeat_twins,
+            twin_figures,
+        )
+
+        engine, config, model = env.engine, env.config, self._twin_model
+        n, c = env.num_envs, self._rows.size
+        k = engine.samples_per_step
+        sets = model.slot_set[self._rows[None, :], engine.jets_allowed()[:, None]].ravel()
+        copies = repeat_twins(self._twins, c)
+        peak = advance_twins(copies, model, sets, np.full(n * c, k), self._dt, config.n_substeps)
+        if self.lookahead == "coast":
+            left_s = np.maximum(after, 0) * config.decision_interval
+            n_coast = np.floor(left_s / self.coast_dt + 1e-9).astype(np.int64)
+            if n_coast.max() > 0:
+                coast_dt = self._stride * self._dt
+                substeps = max(1, int(np.ceil(coast_dt / COAST_RK4_STEP - 1e-9)))
+                coast_peak = advance_twins(
+                    copies, model, np.full(n * c, -1), np.repeat(n_coast, c), coast_dt,
+                    substeps, weight=float(self._stride),
+                )  # fmt: skip
+                peak = np.maximum(peak, coast_peak)
+        figures = twin_figures(copies, model)[:, self._figure_columns]
+        score = -np.log10(np.maximum(figures, 1e-300)).mean(axis=1)
+        return score.reshape(n, c), peak.reshape(n, c)
+
     def act(self, obs: np.ndarray, env: SaferVectorEnv) -> np.ndarray:
         started = time.perf_counter()
-        if self.information == "fisher":
+        if self.information in ("fisher", "posterior"):
             return self._act_fisher(env, started)
         engine = env.engine
         config = env.config
@@ -825,29 +901,52 @@ class GreedyPolicy:
         return self._candidates[best]
 
     def _act_fisher(self, env, started: float) -> np.ndarray:
+        """One step of the twin planners (``information`` "fisher" or "posterior")."""
         engine = env.engine
-        self._advance_twin(env)
+        posterior = self.information == "posterior"
+        if posterior:
+            self._advance_posterior_twins(env)
+        else:
+            self._advance_twin(env)
         limit = self.rate_margin * engine.rate_limit
         valid = engine.actions_allowed(self._candidates)  # the propellant and the shield
         after = env.config.max_episode_steps - engine.steps - 1
-        score, peak = self._fisher_scores(env, after)
+        if posterior:
+            score, peak = self._posterior_scores_of(env, after)
+        else:
+            score, peak = self._fisher_scores(env, after)
         feasible = valid & (peak <= limit)
         feasible[:, 0] = True
         best = np.argmax(np.where(feasible, score, -np.inf), axis=1)
         allowed = engine.jets_allowed()
         rows = self._rows[best]
-        m_origin = engine.table.moment_origin[rows, allowed]
-        force = engine.table.force[rows, allowed]
-        self._last_fired = (moment_about_com(m_origin, force, self._com), force)
+        if posterior:
+            self._last_set = self._twin_model.slot_set[rows, allowed]
+        else:
+            m_origin = engine.table.moment_origin[rows, allowed]
+            force = engine.table.force[rows, allowed]
+            self._last_fired = (moment_about_com(m_origin, force, self._com), force)
         self.planning_time_s += time.perf_counter() - started
         return self._candidates[best]
+
+    def _advance_posterior_twins(self, env) -> None:
+        """Move the posterior planner's twins over the interval just fired."""
+        from massprops_env.core.posterior_planning import advance_twins
+
+        if self._last_set is None:
+            return
+        n, k = env.num_envs, env.engine.samples_per_step
+        advance_twins(
+            self._twins, self._twin_model, self._last_set, np.full(n, k), self._dt,
+            env.config.n_substeps,
+        )  # fmt: skip
 
 
 # ----------------------------------------------------------------------------------------------
 # Registry
 # ----------------------------------------------------------------------------------------------
 
-BASELINES = ("greedy", "openloop", "oed", "greedy_crlb", "oed_posterior")
+BASELINES = ("greedy", "openloop", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior")
 PLAN_NAMES = {"lse": "openloop", "crlb": "oed", "posterior": "oed_posterior"}
 """The baseline a loaded plan is named after, by its objective."""
 
@@ -865,7 +964,9 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = No
       posterior bound under calibration priors (the world's, else the flight preset's).
     - ``"greedy"``: `GreedyPolicy` (``options`` are its arguments); ``"greedy_crlb"`` the
       same planner scoring the predicted Fisher information of the rates
-      (``information="fisher"``).
+      (``information="fisher"``); ``"greedy_posterior"`` scoring the predicted posterior
+      bound under calibration priors (``information="posterior"``; the world's priors, else
+      the flight preset's).
 
     Raises ValueError for an unknown name (listing the known ones), an unknown env id or
     invalid options.
@@ -877,6 +978,8 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = No
         return GreedyPolicy(**options)
     if name == "greedy_crlb":
         return GreedyPolicy(**{"information": "fisher", "name": "greedy_crlb", **options})
+    if name == "greedy_posterior":
+        return GreedyPolicy(**{"information": "posterior", "name": "greedy_posterior", **options})
     options = dict(options)
     if name == "oed":
         options.setdefault("objective", "crlb")

@@ -19,9 +19,9 @@ the run's env config is used; an RLlib run folder or checkpoint from ``massprops
 paper's maneuvers), "random", "coast", "openloop" (a CEM-optimized jet timeline from
 training plants; or the path of a saved plan .json), "greedy" (a model-based information
 planner), and for the information limit "oed" (the timeline optimized for the Cramér–Rao
-bound), "greedy_crlb" (the planner scoring the Fisher information of the rates) and
-"oed_posterior" (the timeline optimized for the posterior bound under calibration priors).
-"""
+bound), "greedy_crlb" (the planner scoring the Fisher information of the rates),
+"oed_posterior" (the timeline optimized for the posterior bound under calibration priors) and
+"greedy_posterior" (the planner scoring that posterior bound)."""
 
 from __future__ import annotations
 
@@ -51,7 +51,8 @@ from massprops_env.config import ERROR_FIELDS, EnvConfig
 
 SCRIPTED = ("single", "triple", "thrusting")
 SIMPLE = ("random", "coast")
-PLANNERS = ("openloop", "greedy", "oed", "greedy_crlb", "oed_posterior")
+PLANNERS = ("openloop", "greedy", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior")
+"""`agents.baselines.BASELINES`, named here without importing the compiled core."""
 KNOWN_NAMES = SCRIPTED + SIMPLE + PLANNERS
 REFERENCE = "triple"
 RESULT_KEYS = (

@@ -372,6 +372,12 @@ class Priors:
         return self.thrust_scale > 0 or self.jet_misalignment > 0
 
     @property
+    def jet_free(self) -> int:
+        """Free calibration parameters per fired jet (0-3): its thrust scale and two
+        misalignment components, those with a prior."""
+        return int(self.thrust_scale > 0) + 2 * int(self.jet_misalignment > 0)
+
+    @property
     def gyro_matrix(self) -> bool:
         """The gyro matrix is calibrated."""
         return self.gyro_scale > 0 or self.gyro_misalignment > 0

@@ -1178,7 +1178,7 @@ def step_consts(params: EpisodeParams) -> StepConsts:
         prior_gyro_misalignment=priors.gyro_misalignment,
         prior_bias=priors.gyro_bias,
         prior_torque=priors.torque,
-        prior_jet_free=int(priors.thrust_scale > 0) + 2 * int(priors.jet_misalignment > 0),
+        prior_jet_free=priors.jet_free,
         cond_weight=reward.cond_weight,
         error_weight=reward.error_weight,
         propellant_cost=reward.propellant_cost,
@@ -1213,6 +1213,14 @@ def _posterior_units(params: EpisodeParams, table) -> ResponseUnits | None:
     return ResponseUnits(
         units.kind, units.slot_set, units.set_jets, np.zeros((n_sets, 0)), np.zeros((0, n_jets))
     )
+
+
+def set_vectors(
+    units: ResponseUnits, moments: np.ndarray, forces: np.ndarray, com: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each jet set's moment about the c.m. ``com`` (m), N m, and net force, N (S, 3), from
+    its jets' ``moments`` about the origin and ``forces`` (n_jets, 3)."""
+    return units.set_jets @ (moments - np.cross(com, forces)), units.set_jets @ forces
 
 
 def _posterior_tables(units: ResponseUnits | None, params: EpisodeParams) -> dict:
@@ -1540,8 +1548,9 @@ class EpisodeBatch:
             else:
                 forces = geometry.forces
                 moments = np.cross(geometry.positions, forces)
-            information.set_moment[b] = units.set_jets @ (moments - np.cross(com, forces))
-            information.set_force[b] = units.set_jets @ forces
+            information.set_moment[b], information.set_force[b] = set_vectors(
+                units, moments, forces, com
+            )
 
     def _apply_errors(self, b: int, rng: np.random.Generator, initial: np.ndarray) -> np.ndarray:
         """Draw body ``b``'s errors into its true jets, gyro and torque; its first gyro

@@ -188,7 +188,7 @@ def unit_ranks(priors: Priors, unit_jets: np.ndarray) -> np.ndarray:
     """The rank of each unit's K_u at any c.m. (U,): a jet's moment error has none along its
     lever arm, so its own rank is at most 2 (1 with a thrust prior alone), and a unit of n
     jets has at most min(3, n x that); `unit_factors` puts those columns first."""
-    per_jet = min(2, int(priors.thrust_scale > 0) + 2 * int(priors.jet_misalignment > 0))
+    per_jet = min(2, priors.jet_free)
     jets = np.asarray(unit_jets).sum(axis=1).astype(np.int64)
     return np.minimum(3, jets * per_jet).astype(np.int64)
 
@@ -353,7 +353,8 @@ def _slot_factors(post, torque_sd, unit_rank, factors, offsets) -> int:
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def interval_posterior(rows, rates, gyro_matrix, n_theta, set_index, units, prior, post, work):
+def interval_posterior(rows, rates, gyro_matrix, n_theta, set_index, units, prior, post, work,
+                       weight=1.0):  # fmt: skip
     """Add one decision interval's samples to a body's running sums (module docstring).
 
     Args:
@@ -366,6 +367,8 @@ def interval_posterior(rows, rates, gyro_matrix, n_theta, set_index, units, prio
             slots (`open_units`).
         units: `UnitTables`; prior: `PriorSettings` (the torque's SD).
         post: the body's `BodyPosterior`; work: `PosteriorWork`.
+        weight: how many samples each one stands for (a planner's sparsely sampled coast
+            lookahead; 1 in the env).
     """
     n, m = rows.shape[0], rows.shape[1]
     samples = m // 3
@@ -404,17 +407,31 @@ def interval_posterior(rows, rates, gyro_matrix, n_theta, set_index, units, prio
                 a2 += rates_t[2, k] * v
             ssum[r, i] = acc
             cross[3 * r, i], cross[3 * r + 1, i], cross[3 * r + 2, i] = a0, a1, a2
+    if weight != 1.0:
+        for i in range(n):
+            for j in range(n):
+                gram[i, j] *= weight
+            for r in range(3):
+                ssum[r, i] *= weight
+            for e in range(9):
+                cross[e, i] *= weight
     for r in range(3):
-        for k in range(samples):
-            post.rate_sum[r] += rates_t[r, k]
+        if weight == 1.0:
+            for k in range(samples):
+                post.rate_sum[r] += rates_t[r, k]
+        else:
+            acc = 0.0
+            for k in range(samples):
+                acc += rates_t[r, k]
+            post.rate_sum[r] += weight * acc
         for c in range(r, 3):
             acc = 0.0
             for k in range(samples):
                 acc += rates_t[r, k] * rates_t[c, k]
-            post.rate_gram[r, c] += acc
+            post.rate_gram[r, c] += weight * acc
             if c != r:
-                post.rate_gram[c, r] += acc
-    post.count[0] += samples
+                post.rate_gram[c, r] += weight * acc
+    post.count[0] += weight * samples
     # The inertia's (and c.m.'s) own columns. (Arrays are indexed, never sliced into views,
     # in the loops: a view's reference count costs more than its arithmetic here.)
     t = n_theta

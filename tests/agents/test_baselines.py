@@ -329,6 +329,41 @@ def test_greedy_crlb_plans_for_the_fisher_information_and_gets_a_lower_bound():
         GreedyPolicy(information="kalman")
 
 
+def test_greedy_posterior_plans_for_the_posterior_bound_of_the_flight_world():
+    """The planner scoring the posterior bound under the flight world's priors ends below
+    the Cramér–Rao planner's and the triple spin-up's posterior bound on the same plants,
+    within the budget and the limit; it plans the same from the same seed."""
+    from agents.rollout import ScriptedPolicy
+    from massprops_env.config import error_preset
+
+    flight = error_preset("flight")
+    env = _env(INERTIA_ENV_ID, 4, track_information=True, **flight)
+    results = {}
+    for policy in (
+        make_baseline("greedy_posterior", INERTIA_ENV_ID, flight),
+        make_baseline("greedy_crlb", INERTIA_ENV_ID, flight),
+        ScriptedPolicy("triple"),
+    ):
+        results[policy.name] = rollout(policy, env, seed=HELD_OUT)
+    planned = results["greedy_posterior"]
+    assert not planned.rate_violation.any() and planned.jet_seconds.max() <= 30.0
+    for other in ("greedy_crlb", "triple"):
+        assert np.median(planned.posterior_I) < 0.9 * np.median(results[other].posterior_I)
+    again = rollout(make_baseline("greedy_posterior", INERTIA_ENV_ID, flight), env, HELD_OUT)
+    np.testing.assert_array_equal(again.posterior_I, planned.posterior_I)
+    # In the clean world it plans for the flight preset's priors, or for those it is given.
+    clean = rollout(make_baseline("greedy_posterior", INERTIA_ENV_ID, {}),
+                    _env(INERTIA_ENV_ID, 2), seed=HELD_OUT)  # fmt: skip
+    assert clean.jet_seconds.min() > 0
+    with pytest.raises(ValueError, match="only the posterior planner takes priors"):
+        GreedyPolicy(priors="flight")
+    with pytest.raises(ValueError, match="priors='clean': unknown error preset"):
+        GreedyPolicy(information="posterior", priors="clean")
+    with pytest.raises(ValueError, match="nonzero prior"):
+        rollout(GreedyPolicy(information="posterior", priors="paper"), _env(INERTIA_ENV_ID, 1),
+                seed=HELD_OUT)  # fmt: skip
+
+
 # ------------------------------------------------------------------ the crew population, shielded
 
 SHIELDED_POPULATION = {"plant": "population", "rate_shield": True, "rate_limit_deg_s": 20.0,

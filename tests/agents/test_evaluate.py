@@ -138,3 +138,10 @@ def test_a_policy_may_fly_other_plants_than_it_was_trained_on():
     assert _episodes_of(trained) == _episodes_of(flown) == _episodes_of(INERTIA)
     # What the policy observes does matter.
     assert _episodes_of({**INERTIA, "observe_estimator": True}) != _episodes_of(INERTIA)
+
+
+def test_evaluation_knows_every_baseline_by_name():
+    from agents.baselines import BASELINES
+    from agents.evaluate import PLANNERS
+
+    assert sorted(PLANNERS) == sorted(BASELINES)
