@@ -15,7 +15,12 @@ evaluates the scripted maneuvers and the trained agents (same plants, same gyro 
   model from the last measured rate; it reads the onboard estimator's state (which a real
   planner would have), never the true plant or the true rates.
 
-`make_baseline` builds either by name.
+For the information limit both come again with other objectives: ``oed`` and
+``oed_posterior`` are the open-loop timeline optimized for the final Cramér–Rao bound and for
+the final posterior bound under calibration priors; ``greedy_crlb`` and ``greedy_posterior``
+the greedy planner scoring the same two bounds, predicted on nominal twins of the bodies.
+
+`make_baseline` builds every one by name (`BASELINES`).
 
 Held-out plants 100000-100199, default kwargs and settings: median eps (eps_I / eps_R in
 the full env) and jet-seconds used.
