@@ -285,23 +285,36 @@ def flight_priors() -> dict[str, Priors]:
     }
 
 
+def flight_world_data(name: str) -> GyroData:
+    """Maneuver ``name`` flown on the nominal plant from rest as `GyroData` (c.m. known, 0.1
+    deg/s gyro noise): the data of the flight-world bounds."""
+    record = simulate_maneuver(MANEUVERS[name], MODEL.nominal, model=MODEL)
+    return GyroData.from_record(record, MODEL.gyro.noise_sd, model=MODEL)
+
+
+def calibrated_at_nominal(priors: Priors, data: GyroData) -> tuple[OutputErrorModel, np.ndarray]:
+    """The calibrated output-error model of ``data`` under ``priors`` and its parameters at
+    the nominal plant and calibration (1, n_params)."""
+    model = OutputErrorModel.calibrated(priors, data.jets.jet_names)
+    theta = np.zeros((1, model.n_params))
+    theta[0, :6] = MODEL.nominal.theta[:6]
+    return model, theta
+
+
 def flight_world_bounds(name: str) -> dict:
     """The flight world's posterior (Van Trees) bounds of maneuver ``name`` flown on the
     nominal plant from rest (c.m. known, 0.1 deg/s gyro noise): beside the clean Cramér–Rao
     bound, posterior_I, posterior_shape and posterior_Iinv_m (percent) under each of
     `FLIGHT_PRIORS`, and the jet-seconds the maneuver fires (the more distinct jets share the
     impulse, the more of the thrust prior averages out)."""
-    record = simulate_maneuver(MANEUVERS[name], MODEL.nominal, model=MODEL)
-    data = GyroData.from_record(record, MODEL.gyro.noise_sd, model=MODEL)
+    data = flight_world_data(name)
     theta_clean = np.array([MODEL.nominal.theta[:6]])
     out = {
         "crlb_I": float(cramer_rao(OutputErrorModel(), data, theta_clean).crlb_I[0]),
         "jets_fired": int(data.jets.fired[0].sum()),
     }
     for label, priors in flight_priors().items():
-        model = OutputErrorModel.calibrated(priors, data.jets.jet_names)
-        theta = np.zeros((1, model.n_params))
-        theta[0, :6] = MODEL.nominal.theta[:6]
+        model, theta = calibrated_at_nominal(priors, data)
         bounds = posterior(model, data, theta, priors)
         out[label] = {
             "posterior_I": float(bounds.posterior_I[0]),
