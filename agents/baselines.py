@@ -100,6 +100,14 @@ POSTERIOR_FALLBACK_PRIORS = "flight"
 the flight preset's error bounds, the hardware's specification."""
 
 
+def planning_priors(config: EnvConfig, priors: str | None) -> str | None:
+    """The error preset whose bounds a posterior planner assumes: ``priors`` if given, else
+    None (the world's own bounds) in a world with errors, else `POSTERIOR_FALLBACK_PRIORS`."""
+    if priors is None and config.calibration_priors() is None:
+        return POSTERIOR_FALLBACK_PRIORS
+    return priors
+
+
 def _posterior_scores(env_config: EnvConfig, final: dict, violated) -> np.ndarray:
     """The posterior objective per episode: the mean of log10 posterior_I, posterior_shape
     (and posterior_R in the full env), each clipped as in `final_scores`, the cap where
@@ -357,8 +365,7 @@ def optimize_openloop(
     kwargs = resolve_env_kwargs(env_id, env_kwargs)
     tracking = {"track_information": True} if objective != "lse" else {}
     if objective == "posterior":
-        if priors is None and EnvConfig.from_kwargs(**kwargs).calibration_priors() is None:
-            priors = POSTERIOR_FALLBACK_PRIORS
+        priors = planning_priors(EnvConfig.from_kwargs(**kwargs), priors)
         if priors is not None:
             tracking["priors"] = priors
     elif priors is not None:
@@ -647,11 +654,10 @@ class GreedyPolicy:
         from massprops_env.core.posterior_planning import make_twins
 
         config = env.config
-        if self.priors is not None:
-            priors = dataclasses.replace(config, priors=self.priors).calibration_priors()
-        else:
-            fallback = dataclasses.replace(config, priors=POSTERIOR_FALLBACK_PRIORS)
-            priors = config.calibration_priors() or fallback.calibration_priors()
+        preset = planning_priors(config, self.priors)
+        if preset is not None:
+            config = dataclasses.replace(config, priors=preset)
+        priors = config.calibration_priors()
         if priors is None:
             raise ValueError(
                 f"priors={self.priors!r}: the posterior planner needs some nonzero prior"
@@ -862,7 +868,7 @@ class GreedyPolicy:
     def act(self, obs: np.ndarray, env: SaferVectorEnv) -> np.ndarray:
         started = time.perf_counter()
         if self.information in ("fisher", "posterior"):
-            return self._act_fisher(env, started)
+            return self._act_twin(env, started)
         engine = env.engine
         config = env.config
         n, c = env.num_envs, self._rows.size
@@ -905,26 +911,23 @@ class GreedyPolicy:
         self.planning_time_s += time.perf_counter() - started
         return self._candidates[best]
 
-    def _act_fisher(self, env, started: float) -> np.ndarray:
-        """One step of the twin planners (``information`` "fisher" or "posterior")."""
+    def _act_twin(self, env, started: float) -> np.ndarray:
+        """One step of the twin planners (``information`` "fisher" or "posterior"): move the
+        twins over the interval just fired, score every command, fire the best feasible."""
         engine = env.engine
         posterior = self.information == "posterior"
-        if posterior:
-            self._advance_posterior_twins(env)
-        else:
-            self._advance_twin(env)
-        limit = self.rate_margin * engine.rate_limit
-        valid = engine.actions_allowed(self._candidates)  # the propellant and the shield
         after = env.config.max_episode_steps - engine.steps - 1
         if posterior:
+            self._advance_posterior_twins(env)
             score, peak = self._posterior_scores_of(env, after)
         else:
+            self._advance_twin(env)
             score, peak = self._fisher_scores(env, after)
-        feasible = valid & (peak <= limit)
+        valid = engine.actions_allowed(self._candidates)  # the propellant and the shield
+        feasible = valid & (peak <= self.rate_margin * engine.rate_limit)
         feasible[:, 0] = True
         best = np.argmax(np.where(feasible, score, -np.inf), axis=1)
-        allowed = engine.jets_allowed()
-        rows = self._rows[best]
+        rows, allowed = self._rows[best], engine.jets_allowed()
         if posterior:
             self._last_set = self._twin_model.slot_set[rows, allowed]
         else:

@@ -3,39 +3,27 @@ bound, a weighted sample counts as that many, and a sparsely sampled coast predi
 one."""
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
 
 from massprops_env.core.calibration import Priors
-from massprops_env.core.episodes import EpisodeBatch, EpisodeParams
-from massprops_env.core.estimator import EstimatorSpec
-from massprops_env.core.params import GyroParams
-from massprops_env.core.plants import PlantDistribution
+from massprops_env.core.episodes import EpisodeBatch
+from massprops_env.core.errors import ErrorSources
 from massprops_env.core.posterior_planning import (
     advance_twins,
     make_twins,
     repeat_twins,
     twin_figures,
 )
-from massprops_env.core.safer import SaferModel
-from tests.core.flight_data import FLIGHT
-
-MODEL = SaferModel(gyro=GyroParams(noise_sd=math.radians(0.1)))
-PRIORS = Priors.from_sources(FLIGHT)
+from tests.core.test_running_posterior import MODEL, PRIORS
+from tests.core.test_running_posterior import _params as _flight_params
 
 
-def _params(estimate_com=False, **overrides):
-    return EpisodeParams(
-        model=MODEL,
-        estimator=EstimatorSpec(estimate_com=estimate_com, noise_sd=MODEL.gyro.noise_sd),
-        plants=PlantDistribution(MODEL.nominal),
-        plant="nominal",
-        information=True,
-        priors=PRIORS,
-        jet_budget=1000.0,
-        **overrides,
+def _params(estimate_com=False):
+    """The nominal plant in the clean world, the flight priors, propellant to spare."""
+    return _flight_params(
+        estimate_com, errors=ErrorSources(), plant="nominal", jet_budget=1000.0, record=False
     )
 
 
