@@ -1,0 +1,445 @@
+"""The open-loop baseline: one jet timeline optimized offline by the cross-entropy method on
+*training* plants, then replayed blind on other plants (``openloop``, and for the information
+limit ``oed`` and ``oed_posterior``, the same search scoring the final Cramér–Rao bound and
+the final posterior bound).
+
+- `optimize_openloop` searches the timeline and returns an `OpenLoopPlan`, which
+  `OpenLoopPolicy` replays (the `agents.rollout.Policy` protocol).
+- `evaluate_sequences` flies given timelines in a `SaferVectorEnv` and scores each episode
+  as the search does (`final_scores`, or the posterior bounds' figure).
+
+Training plants have seeds from ``plant_seed_base`` (`TRAINING_SEED_BASE`, 900_000 by
+default), disjoint from evaluation near 100_000 and validation near 500_000.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from massprops_env.config import ENV_DEFAULTS, EnvConfig
+from massprops_env.core.safer import COMMAND_NAMES
+from massprops_env.policies import ELAPSED_INDEX
+from massprops_env.vector_env import SaferVectorEnv
+
+TRAINING_SEED_BASE = 900_000
+"""First seed of the open-loop optimizer's training plants (evaluation uses seeds near
+100_000 and validation near 500_000)."""
+
+
+def resolve_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The full kwargs of env ``env_id`` with ``env_kwargs`` over its registered defaults."""
+    if env_id not in ENV_DEFAULTS:
+        raise ValueError(f"env_id={env_id!r}: must be one of {sorted(ENV_DEFAULTS)}")
+    config = EnvConfig.from_kwargs(ENV_DEFAULTS[env_id].as_kwargs(), **dict(env_kwargs or {}))
+    return config.as_kwargs()
+
+
+# ----------------------------------------------------------------------------------------------
+# Open loop: a jet timeline optimized offline by the cross-entropy method
+# ----------------------------------------------------------------------------------------------
+
+
+def _choice_shape(config: EnvConfig) -> tuple[int, int]:
+    """(dimensions per step, choices per dimension): (1, 13) discrete, (6, 3) multidiscrete."""
+    return (1, len(COMMAND_NAMES)) if config.action_mode == "discrete" else (6, 3)
+
+
+def final_scores(env_config: EnvConfig, eps_i, eps_r, violated) -> np.ndarray:
+    """What the optimizer minimizes per episode: log10 of the final error (percent).
+
+    In the full env the mean of log10 eps_I and log10 eps_R. Errors are clipped to the env's
+    [error_floor_percent, error_cap_percent] and an episode flagged ``violated`` (it hit the
+    rate limit, or the optimizer's margin below it) counts as the cap (100 % by default).
+    """
+    lo, hi = np.log10(env_config.error_floor_percent), np.log10(env_config.error_cap_percent)
+    score = np.clip(np.log10(np.maximum(eps_i, 1e-300)), lo, hi)
+    if eps_r is not None:
+        score = 0.5 * (score + np.clip(np.log10(np.maximum(eps_r, 1e-300)), lo, hi))
+    return np.where(violated, hi, score)
+
+
+OBJECTIVES = ("lse", "crlb", "posterior")
+"""What an open-loop timeline is optimized for: the onboard LSE's final error, the final
+Cramér–Rao bound of the data (A-optimal design: what an efficient estimator can reach), or
+the final posterior (Van Trees) bound under priors on the jets' and the gyro's calibration
+(what any estimator can reach when they are uncertain)."""
+
+POSTERIOR_FALLBACK_PRIORS = "flight"
+"""The priors of the posterior objective in a world that puts none in play (the clean one):
+the flight preset's error bounds, the hardware's specification."""
+
+
+def planning_priors(config: EnvConfig, priors: str | None) -> str | None:
+    """The error preset whose bounds a posterior planner assumes: ``priors`` if given, else
+    None (the world's own bounds) in a world with errors, else `POSTERIOR_FALLBACK_PRIORS`."""
+    if priors is None and config.calibration_priors() is None:
+        return POSTERIOR_FALLBACK_PRIORS
+    return priors
+
+
+def _posterior_scores(env_config: EnvConfig, final: dict, violated) -> np.ndarray:
+    """The posterior objective per episode: the mean of log10 posterior_I, posterior_shape
+    (and posterior_R in the full env), each clipped as in `final_scores`, the cap where
+    ``violated`` (the "posterior" reward's e at the episode's end)."""
+    lo, hi = np.log10(env_config.error_floor_percent), np.log10(env_config.error_cap_percent)
+    keys = ("posterior_I", "posterior_shape") + (
+        ("posterior_R",) if env_config.estimate_com else ()
+    )
+    logs = [np.clip(np.log10(np.maximum(final[k], 1e-300)), lo, hi) for k in keys]
+    return np.where(violated, hi, np.mean(logs, axis=0))
+
+
+def evaluate_sequences(
+    env: SaferVectorEnv, seeds, actions: np.ndarray, rate_margin: float = 1.0, objective="lse",
+    shielded: np.ndarray | None = None,
+) -> np.ndarray:  # fmt: skip
+    """Replay open-loop ``actions`` (N, T) or (N, T, 6) in ``env`` reset with ``seeds`` (N).
+
+    Returns each env's `final_scores` of its first episode (N,), an episode whose peak |w|
+    exceeded ``rate_margin`` x the rate limit counting as violated. With ``objective="crlb"``
+    the scores are of the final bounds (``crlb_I``, ``crlb_R``: the env must track the
+    information) instead of the errors; with ``objective="posterior"`` of the final
+    posterior bounds (`_posterior_scores`: the env must follow them). With the env's rate
+    shield, ``shielded`` (N, T) bool, if given, receives which of each episode's actions the
+    shield flew as coasts.
+    """
+    if objective == "posterior":
+        keys = ("posterior_I", "posterior_shape", "posterior_R")
+    else:
+        keys = ("eps_I", "eps_R") if objective == "lse" else ("crlb_I", "crlb_R")
+    n, steps = env.num_envs, env.config.max_episode_steps
+    if actions.shape[:2] != (n, steps):
+        raise ValueError(f"actions must start with shape {(n, steps)}, got {actions.shape}")
+    env.reset(seed=[int(s) for s in seeds])
+    done = np.zeros(n, dtype=bool)
+    eps_i, eps_r, violated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
+    figures = {key: np.zeros(n) for key in keys}
+    limit = rate_margin * env.config.rate_limit_deg_s
+    if shielded is not None:
+        shielded[:] = False
+    for t in range(steps):
+        _, _, terminated, truncated, info = env.step(actions[:, t])
+        if shielded is not None and "shielded" in info:  # an ending step's is in final_info
+            last = info["final_info"] if "final_info" in info else info
+            flags = np.where(terminated | truncated, last["shielded"], info["shielded"])
+            shielded[:, t] = flags & ~done
+        ended = (terminated | truncated) & ~done
+        if ended.any():
+            final = info["final_info"]
+            if objective == "posterior" and keys[0] not in final:
+                raise ValueError(
+                    "objective='posterior' needs an env that follows the posterior bounds "
+                    "(track_information=True and priors in play)"
+                )
+            for key in keys:
+                if key in final:
+                    figures[key][ended] = final[key][ended]
+            eps_i[ended] = final[keys[0]][ended]
+            if keys[1] in final:
+                eps_r[ended] = final[keys[1]][ended]
+            violated[ended] = final["rate_limit_exceeded"][ended] | (
+                final["peak_rate_deg_s"][ended] > limit
+            )
+            done |= ended
+        if done.all():
+            break
+    if objective == "posterior":
+        return _posterior_scores(env.config, figures, violated)
+    return final_scores(env.config, eps_i, eps_r if env.config.estimate_com else None, violated)
+
+
+@dataclass(frozen=True, eq=False)
+class OpenLoopPlan:
+    """A jet timeline optimized offline, and what it was optimized for.
+
+    Attributes:
+        env_id: the registered env id the plan was optimized in.
+        env_kwargs: the env's full kwargs (defaults merged in).
+        actions: one action per decision step: (T,) ints for a discrete env, (T, 6) for a
+            multidiscrete one.
+        plant_seeds: seeds of the training plants (the env's reset seeds).
+        objective: median over the training plants of log10 final error, percent (lower is
+            better; see `final_scores`).
+        settings: the optimizer's settings.
+        history: best objective after every generation.
+        wall_time_s: optimization time, s.
+    """
+
+    env_id: str
+    env_kwargs: dict[str, Any]
+    actions: np.ndarray
+    plant_seeds: tuple[int, ...]
+    objective: float
+    settings: dict[str, Any] = field(default_factory=dict)
+    history: tuple[float, ...] = ()
+    wall_time_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        actions = np.array(self.actions, dtype=np.int64)
+        actions.setflags(write=False)
+        object.__setattr__(self, "actions", actions)
+        object.__setattr__(self, "plant_seeds", tuple(int(s) for s in self.plant_seeds))
+        object.__setattr__(self, "history", tuple(float(h) for h in self.history))
+        config = self.config
+        steps = config.max_episode_steps
+        shape = (steps,) if config.action_mode == "discrete" else (steps, 6)
+        if actions.shape != shape:
+            raise ValueError(
+                f"plan actions must have shape {shape} for {self.env_id} with these kwargs, "
+                f"got {actions.shape}"
+            )
+        high = len(COMMAND_NAMES) if config.action_mode == "discrete" else 3
+        if actions.size and (actions.min() < 0 or actions.max() >= high):
+            raise ValueError(f"plan actions must lie in [0, {high}), got {actions.tolist()}")
+
+    @property
+    def config(self) -> EnvConfig:
+        """The env config the plan was optimized for."""
+        return EnvConfig.from_kwargs(ENV_DEFAULTS[self.env_id].as_kwargs(), **self.env_kwargs)
+
+    @property
+    def jet_seconds(self) -> float:
+        """Propellant the timeline asks for (the env refuses what exceeds its budget)."""
+        from massprops_env.core.jet_select import build_action_table
+        from massprops_env.core.safer import SaferModel
+
+        config = self.config
+        table = build_action_table(config.action_mode, SaferModel())
+        rows = table.flat_index(self.actions)
+        return float(table.requested_jets[rows].sum() * config.decision_interval)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "env_id": self.env_id,
+            "env_kwargs": self.env_kwargs,
+            "actions": self.actions.tolist(),
+            "plant_seeds": list(self.plant_seeds),
+            "objective": self.objective,
+            "settings": self.settings,
+            "history": list(self.history),
+            "wall_time_s": self.wall_time_s,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> OpenLoopPlan:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown open-loop plan keys {unknown}; known: {sorted(known)}")
+        return cls(**data)
+
+    def save(self, path: str | Path) -> None:
+        """Write the plan as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> OpenLoopPlan:
+        """Read a plan written by `save`."""
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"open-loop plan {str(path)!r} does not exist")
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as error:
+            raise ValueError(f"open-loop plan {str(path)!r} is not valid JSON: {error}") from None
+        return cls.from_dict(data)
+
+
+def optimize_openloop(
+    env_id: str,
+    env_kwargs: dict[str, Any] | None = None,
+    *,
+    n_plants: int = 16,
+    population: int = 64,
+    generations: int = 40,
+    elite: int = 8,
+    smoothing: float = 0.7,
+    min_prob: float = 0.002,
+    initial_coast_prob: float = 0.7,
+    rate_margin: float = 0.95,
+    seed: int = 0,
+    plant_seed_base: int = TRAINING_SEED_BASE,
+    objective: str = "lse",
+    priors: str | None = None,
+    verbose: bool = False,
+) -> OpenLoopPlan:
+    """Optimize a jet timeline by the cross-entropy method on ``n_plants`` training plants.
+
+    The search distribution is one independent categorical per decision step (per axis in a
+    multidiscrete env), starting with probability ``initial_coast_prob`` on coast ("none")
+    and the rest spread evenly. Each generation samples ``population`` timelines and replays
+    every one on the same training plants with the same gyro noise, all at once in one
+    `SaferVectorEnv` of ``population * n_plants`` envs (env j is reset with seed
+    ``plant_seed_base + j % n_plants``). A timeline's objective is the median over the plants
+    of `final_scores` (log10 final error; an episode whose peak |w| passed ``rate_margin`` x
+    the rate limit counts as the error cap, so that the plan keeps a margin on plants it has
+    not seen). The training plants are the env's (``plant``: around Table 2, the crew
+    population, a plant file's). With the env's rate shield the timelines are flown shielded,
+    and a command the shield flew as a coast on every training plant becomes a coast in the
+    timeline before it is ranked (the same episodes, so the same score): the elite then
+    learns the coasts the shield imposes, and a plan asks for no firing that none of its
+    training plants could take. Since the evaluation is deterministic, the ``elite`` best
+    timelines seen so far are kept across generations, and the distribution moves to their
+    action frequencies, ``p <- (1 - smoothing) p + smoothing f_elite``, floored at
+    ``min_prob``.
+    The env enforces the propellant budget (firings it cannot pay are refused), so any
+    timeline is feasible.
+
+    The same arguments give the same plan. Wall time with the defaults on this 2-core
+    machine (with a PPO run on the other core): 76 s for the inertia env, 105 s for the
+    full env. Held-out median eps_I (seeds 100000-100199, inertia env) for seeds 0, 1, 2:
+    0.052, 0.053, 0.050 % (``initial_coast_prob=0.5``: 0.061, 0.048, 0.050 %).
+
+    Args:
+        env_id, env_kwargs: the env (kwargs over the id's registered defaults).
+        n_plants: training plants.
+        population: timelines sampled per generation.
+        generations: CEM iterations.
+        elite: timelines the distribution is fitted to (best so far).
+        smoothing: weight of the elite frequencies in each update, (0, 1].
+        min_prob: floor of every action probability (keeps exploring).
+        initial_coast_prob: initial probability of coasting at every step.
+        rate_margin: share of the rate limit a training episode's peak |w| may reach.
+        seed: seed of the sampling.
+        plant_seed_base: first training-plant seed (keep it away from evaluation seeds).
+        objective: "lse" (the onboard LSE's final error) or "crlb" (the final Cramér–Rao
+            bound: optimal experiment design for an efficient estimator; the ``oed``
+            baseline) or "posterior" (the final posterior bound under calibration priors;
+            the ``oed_posterior`` baseline).
+        priors: the posterior objective's priors (an error preset's name); None: the
+            world's own error bounds, or `POSTERIOR_FALLBACK_PRIORS` in a world without
+            errors.
+        verbose: print the progress of every generation.
+
+    Returns:
+        the best timeline found, as an `OpenLoopPlan`.
+    """
+    for name, value in (
+        ("n_plants", n_plants), ("population", population), ("generations", generations),
+        ("elite", elite),
+    ):  # fmt: skip
+        if not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name}={value!r}: must be a positive integer")
+    if elite > population:
+        raise ValueError(f"elite={elite} must not exceed population={population}")
+    if not 0.0 < smoothing <= 1.0:
+        raise ValueError(f"smoothing={smoothing!r}: must lie in (0, 1]")
+    if not 0.0 < rate_margin <= 1.0:
+        raise ValueError(f"rate_margin={rate_margin!r}: must lie in (0, 1]")
+    if not 0.0 < initial_coast_prob < 1.0:
+        raise ValueError(f"initial_coast_prob={initial_coast_prob!r}: must lie in (0, 1)")
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective={objective!r}: must be one of {OBJECTIVES}")
+    started = time.perf_counter()
+    kwargs = resolve_env_kwargs(env_id, env_kwargs)
+    tracking = {"track_information": True} if objective != "lse" else {}
+    if objective == "posterior":
+        priors = planning_priors(EnvConfig.from_kwargs(**kwargs), priors)
+        if priors is not None:
+            tracking["priors"] = priors
+    elif priors is not None:
+        raise ValueError(f"priors={priors!r}: only the 'posterior' objective takes priors")
+    env = SaferVectorEnv(
+        num_envs=population * n_plants, **{**kwargs, **tracking}, autoreset_mode="SameStep"
+    )
+    config = env.config
+    steps = config.max_episode_steps
+    shield = config.rate_shield
+    dims, choices = _choice_shape(config)
+    if not 0.0 <= min_prob < 1.0 / choices:
+        raise ValueError(f"min_prob={min_prob!r}: must lie in [0, {1.0 / choices:g})")
+    plant_seeds = tuple(plant_seed_base + i for i in range(n_plants))
+    env_seeds = [plant_seeds[j % n_plants] for j in range(population * n_plants)]
+    rng = np.random.default_rng(seed)
+    probs = np.full((steps, dims, choices), (1.0 - initial_coast_prob) / (choices - 1))
+    probs[..., 0] = initial_coast_prob
+    best_actions = np.zeros((0, steps, dims), dtype=np.int64)
+    best_scores = np.zeros(0)
+    history = []
+    for generation in range(generations):
+        # Inverse-CDF sampling of every (candidate, step, dimension) at once.
+        u = rng.random((population, steps, dims, 1))
+        cdf = np.cumsum(probs, axis=-1)
+        candidates = np.minimum((u > cdf[None]).sum(axis=-1), choices - 1)
+        replay = np.repeat(candidates, n_plants, axis=0)
+        replay = replay[:, :, 0] if config.action_mode == "discrete" else replay
+        shielded = np.zeros((population * n_plants, steps), dtype=bool) if shield else None
+        per_env = evaluate_sequences(
+            env, env_seeds, replay, rate_margin, objective, shielded
+        ).reshape(population, n_plants)
+        if shield:  # coasted on every training plant: a coast (all choices "none")
+            candidates[shielded.reshape(population, n_plants, steps).all(axis=1)] = 0
+        scores = np.median(per_env, axis=1)
+        pool_actions = np.concatenate([best_actions, candidates])
+        pool_scores = np.concatenate([best_scores, scores])
+        order = np.argsort(pool_scores, kind="stable")[:elite]
+        best_actions, best_scores = pool_actions[order], pool_scores[order]
+        frequencies = np.stack([(best_actions == c).mean(axis=0) for c in range(choices)], axis=-1)
+        probs = (1.0 - smoothing) * probs + smoothing * frequencies
+        probs = np.maximum(probs, min_prob)
+        probs /= probs.sum(axis=-1, keepdims=True)
+        history.append(float(best_scores[0]))
+        if verbose:
+            print(
+                f"generation {generation + 1}/{generations}: best {best_scores[0]:.3f} "
+                f"({objective} {10 ** best_scores[0]:.4f} %), elite mean {best_scores.mean():.3f}"
+            )
+    actions = best_actions[0][:, 0] if config.action_mode == "discrete" else best_actions[0]
+    settings = {
+        "n_plants": n_plants, "population": population, "generations": generations,
+        "elite": elite, "smoothing": smoothing, "min_prob": min_prob,
+        "initial_coast_prob": initial_coast_prob, "rate_margin": rate_margin, "seed": seed,
+        "plant_seed_base": plant_seed_base, "objective": objective,
+    }  # fmt: skip
+    if objective == "posterior":
+        settings["priors"] = tracking.get("priors")
+    return OpenLoopPlan(
+        env_id=env_id,
+        env_kwargs=kwargs,
+        actions=actions,
+        plant_seeds=plant_seeds,
+        objective=float(best_scores[0]),
+        settings=settings,
+        history=tuple(history),
+        wall_time_s=time.perf_counter() - started,
+    )
+
+
+_STRUCTURE = ("action_mode", "decision_interval", "episode_duration")
+
+
+class OpenLoopPolicy:
+    """Replay an `OpenLoopPlan`: the plan's action for the current decision step.
+
+    The step is read from the observation's elapsed fraction (as the scripted maneuvers do),
+    so the policy keeps no state; past the plan's end it coasts.
+    """
+
+    name = "openloop"
+
+    def __init__(self, plan: OpenLoopPlan, name: str = "openloop"):
+        self.plan = plan
+        self.name = name
+        padding = np.zeros((1, *plan.actions.shape[1:]), dtype=np.int64)
+        self._actions = np.concatenate([plan.actions, padding])
+
+    def reset(self, env: SaferVectorEnv) -> None:
+        plan_config = self.plan.config
+        for key in _STRUCTURE:
+            if getattr(env.config, key) != getattr(plan_config, key):
+                raise ValueError(
+                    f"the open-loop plan was optimized for {key}={getattr(plan_config, key)!r}, "
+                    f"the env has {getattr(env.config, key)!r}"
+                )
+
+    def act(self, obs: np.ndarray, env: SaferVectorEnv) -> np.ndarray:
+        elapsed = np.asarray(obs)[:, ELAPSED_INDEX].astype(np.float64)
+        step = np.rint(elapsed * env.config.max_episode_steps).astype(np.int64)
+        return self._actions[np.clip(step, 0, self._actions.shape[0] - 1)]
