@@ -3,10 +3,13 @@
 limit ``oed`` and ``oed_posterior``, the same search scoring the final Cramér–Rao bound and
 the final posterior bound).
 
-- `optimize_openloop` searches the timeline and returns an `OpenLoopPlan`, which
-  `OpenLoopPolicy` replays (the `agents.rollout.Policy` protocol).
+- `optimize_openloop` searches the timeline (its generation loop is `agents.cem.cem_search`)
+  and returns an `OpenLoopPlan`, which `OpenLoopPolicy` replays (the `agents.rollout.Policy`
+  protocol).
 - `evaluate_sequences` flies given timelines in a `SaferVectorEnv` and scores each episode
-  as the search does (`final_scores`, or the posterior bounds' figure).
+  as the search does (`final_scores`, or the posterior bounds' figure); `replica_scores`
+  scores timelines of several problems over several episodes each, in one env, which is
+  what the oracle (`agents.oracle`) scores its per-plant timelines with as well.
 
 Training plants have seeds from ``plant_seed_base`` (`TRAINING_SEED_BASE`, 900_000 by
 default), disjoint from evaluation near 100_000 and validation near 500_000.
@@ -23,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.cem import CemSettings, cem_search, coast_probs
 from massprops_env.config import ENV_DEFAULTS, EnvConfig
 from massprops_env.core.safer import COMMAND_NAMES
 from massprops_env.policies import ELAPSED_INDEX
@@ -98,9 +102,10 @@ def _posterior_scores(env_config: EnvConfig, final: dict, violated) -> np.ndarra
 
 def evaluate_sequences(
     env: SaferVectorEnv, seeds, actions: np.ndarray, rate_margin: float = 1.0, objective="lse",
-    shielded: np.ndarray | None = None,
+    shielded: np.ndarray | None = None, *, plants: list | None = None,
 ) -> np.ndarray:  # fmt: skip
-    """Replay open-loop ``actions`` (N, T) or (N, T, 6) in ``env`` reset with ``seeds`` (N).
+    """Replay open-loop ``actions`` (N, T) or (N, T, 6) in ``env`` reset with ``seeds`` (N)
+    (and, if given, ``plants``: the reset option ``plant``, one `MassProperties` per env).
 
     Returns each env's `final_scores` of its first episode (N,), an episode whose peak |w|
     exceeded ``rate_margin`` x the rate limit counting as violated. With ``objective="crlb"``
@@ -117,7 +122,9 @@ def evaluate_sequences(
     n, steps = env.num_envs, env.config.max_episode_steps
     if actions.shape[:2] != (n, steps):
         raise ValueError(f"actions must start with shape {(n, steps)}, got {actions.shape}")
-    env.reset(seed=[int(s) for s in seeds])
+    env.reset(
+        seed=[int(s) for s in seeds], options=None if plants is None else {"plant": plants}
+    )
     done = np.zeros(n, dtype=bool)
     eps_i, eps_r, violated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
     figures = {key: np.zeros(n) for key in keys}
@@ -153,6 +160,68 @@ def evaluate_sequences(
     if objective == "posterior":
         return _posterior_scores(env.config, figures, violated)
     return final_scores(env.config, eps_i, eps_r if env.config.estimate_com else None, violated)
+
+
+def replica_scores(
+    env: SaferVectorEnv, timelines: np.ndarray, seeds: np.ndarray, rate_margin: float,
+    objective: str, plants: list | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:  # fmt: skip
+    """Fly timelines (P, M, T, D) on R episodes each and score them (`agents.cem.ScoreFunction`).
+
+    Problem p's timelines fly the episodes of reset seeds ``seeds[p]`` ((P, R) ints; with
+    ``plants``, P `MassProperties`, on plant p), all P x M x R at once in ``env`` (which must
+    hold that many envs): env (p M + m) R + r flies timeline m of problem p with seed
+    ``seeds[p, r]``. A timeline's score is the median over its R episodes of
+    `evaluate_sequences`' scores; with the env's rate shield, ``coasted`` (P, M, T) says which
+    steps the shield flew as coasts in all R episodes (None without the shield).
+    """
+    n_problems, m, steps, dims = timelines.shape
+    seeds = np.asarray(seeds)
+    r = seeds.shape[1]
+    replay = np.repeat(timelines.reshape(n_problems * m, steps, dims), r, axis=0)
+    replay = replay[:, :, 0] if env.config.action_mode == "discrete" else replay
+    env_seeds = np.broadcast_to(seeds[:, None, :], (n_problems, m, r)).reshape(-1)
+    per_env = None if plants is None else [plant for plant in plants for _ in range(m * r)]
+    shielded = np.zeros((replay.shape[0], steps), dtype=bool) if env.config.rate_shield else None
+    scores = evaluate_sequences(
+        env, env_seeds, replay, rate_margin, objective, shielded, plants=per_env
+    ).reshape(n_problems, m, r)
+    coasted = None
+    if shielded is not None:
+        coasted = shielded.reshape(n_problems, m, r, steps).all(axis=2)
+    return np.median(scores, axis=2), coasted
+
+
+def objective_env_kwargs(
+    kwargs: dict[str, Any], objective: str, priors: str | None
+) -> dict[str, Any]:
+    """The env kwargs, over the env's ``kwargs``, that let episodes be scored for
+    ``objective`` (`OBJECTIVES`): the tracked information for the bounds, and for the
+    posterior bound the priors (`planning_priors`). ValueError for an unknown objective,
+    priors for another objective than the posterior bound, or priors that put no prior in
+    play (the posterior bound would then be the Cramér–Rao bound: use objective "crlb")."""
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective={objective!r}: must be one of {OBJECTIVES}")
+    if objective != "posterior":
+        if priors is not None:
+            raise ValueError(f"priors={priors!r}: only the 'posterior' objective takes priors")
+        return {"track_information": True} if objective == "crlb" else {}
+    tracking: dict[str, Any] = {"track_information": True}
+    resolved = planning_priors(EnvConfig.from_kwargs(**kwargs), priors)
+    if resolved is not None:
+        tracking["priors"] = resolved
+    if EnvConfig.from_kwargs(**{**kwargs, **tracking}).calibration_priors() is None:
+        raise ValueError(
+            f"priors={priors!r}: puts no calibration prior in play, so the posterior bound "
+            "is the Cramér–Rao bound; give priors with a nonzero bound or use objective 'crlb'"
+        )
+    return tracking
+
+
+def decision_steps(obs: np.ndarray, config: EnvConfig) -> np.ndarray:
+    """Each env's decision step (N,) ints, read from the observation's elapsed fraction."""
+    elapsed = np.asarray(obs)[:, ELAPSED_INDEX].astype(np.float64)
+    return np.rint(elapsed * config.max_episode_steps).astype(np.int64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -288,9 +357,9 @@ def optimize_openloop(
     training plants could take. Since the evaluation is deterministic, the ``elite`` best
     timelines seen so far are kept across generations, and the distribution moves to their
     action frequencies, ``p <- (1 - smoothing) p + smoothing f_elite``, floored at
-    ``min_prob``.
-    The env enforces the propellant budget (firings it cannot pay are refused), so any
-    timeline is feasible.
+    ``min_prob`` (`agents.cem.cem_search`, with one problem: the training plants are the
+    replicas of `replica_scores`). The env enforces the propellant budget (firings it cannot
+    pay are refused), so any timeline is feasible.
 
     The same arguments give the same plan. Wall time with the defaults on this 2-core
     machine (with a PPO run on the other core): 76 s for the inertia env, 105 s for the
@@ -315,83 +384,48 @@ def optimize_openloop(
             the ``oed_posterior`` baseline).
         priors: the posterior objective's priors (an error preset's name); None: the
             world's own error bounds, or `POSTERIOR_FALLBACK_PRIORS` in a world without
-            errors.
+            errors (`objective_env_kwargs`: ValueError if they put no prior in play).
         verbose: print the progress of every generation.
 
     Returns:
         the best timeline found, as an `OpenLoopPlan`.
     """
-    for name, value in (
-        ("n_plants", n_plants), ("population", population), ("generations", generations),
-        ("elite", elite),
-    ):  # fmt: skip
-        if not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name}={value!r}: must be a positive integer")
-    if elite > population:
-        raise ValueError(f"elite={elite} must not exceed population={population}")
-    if not 0.0 < smoothing <= 1.0:
-        raise ValueError(f"smoothing={smoothing!r}: must lie in (0, 1]")
+    if not isinstance(n_plants, (int, np.integer)) or n_plants < 1:
+        raise ValueError(f"n_plants={n_plants!r}: must be a positive integer")
+    cem = CemSettings(population, generations, elite, smoothing, min_prob)
     if not 0.0 < rate_margin <= 1.0:
         raise ValueError(f"rate_margin={rate_margin!r}: must lie in (0, 1]")
     if not 0.0 < initial_coast_prob < 1.0:
         raise ValueError(f"initial_coast_prob={initial_coast_prob!r}: must lie in (0, 1)")
-    if objective not in OBJECTIVES:
-        raise ValueError(f"objective={objective!r}: must be one of {OBJECTIVES}")
     started = time.perf_counter()
     kwargs = resolve_env_kwargs(env_id, env_kwargs)
-    tracking = {"track_information": True} if objective != "lse" else {}
-    if objective == "posterior":
-        priors = planning_priors(EnvConfig.from_kwargs(**kwargs), priors)
-        if priors is not None:
-            tracking["priors"] = priors
-    elif priors is not None:
-        raise ValueError(f"priors={priors!r}: only the 'posterior' objective takes priors")
+    tracking = objective_env_kwargs(kwargs, objective, priors)
     env = SaferVectorEnv(
         num_envs=population * n_plants, **{**kwargs, **tracking}, autoreset_mode="SameStep"
     )
     config = env.config
-    steps = config.max_episode_steps
-    shield = config.rate_shield
     dims, choices = _choice_shape(config)
-    if not 0.0 <= min_prob < 1.0 / choices:
-        raise ValueError(f"min_prob={min_prob!r}: must lie in [0, {1.0 / choices:g})")
+    cem.check_choices(choices)
     plant_seeds = tuple(plant_seed_base + i for i in range(n_plants))
-    env_seeds = [plant_seeds[j % n_plants] for j in range(population * n_plants)]
-    rng = np.random.default_rng(seed)
-    probs = np.full((steps, dims, choices), (1.0 - initial_coast_prob) / (choices - 1))
-    probs[..., 0] = initial_coast_prob
-    best_actions = np.zeros((0, steps, dims), dtype=np.int64)
-    best_scores = np.zeros(0)
-    history = []
-    for generation in range(generations):
-        # Inverse-CDF sampling of every (candidate, step, dimension) at once.
-        u = rng.random((population, steps, dims, 1))
-        cdf = np.cumsum(probs, axis=-1)
-        candidates = np.minimum((u > cdf[None]).sum(axis=-1), choices - 1)
-        replay = np.repeat(candidates, n_plants, axis=0)
-        replay = replay[:, :, 0] if config.action_mode == "discrete" else replay
-        shielded = np.zeros((population * n_plants, steps), dtype=bool) if shield else None
-        per_env = evaluate_sequences(
-            env, env_seeds, replay, rate_margin, objective, shielded
-        ).reshape(population, n_plants)
-        if shield:  # coasted on every training plant: a coast (all choices "none")
-            candidates[shielded.reshape(population, n_plants, steps).all(axis=1)] = 0
-        scores = np.median(per_env, axis=1)
-        pool_actions = np.concatenate([best_actions, candidates])
-        pool_scores = np.concatenate([best_scores, scores])
-        order = np.argsort(pool_scores, kind="stable")[:elite]
-        best_actions, best_scores = pool_actions[order], pool_scores[order]
-        frequencies = np.stack([(best_actions == c).mean(axis=0) for c in range(choices)], axis=-1)
-        probs = (1.0 - smoothing) * probs + smoothing * frequencies
-        probs = np.maximum(probs, min_prob)
-        probs /= probs.sum(axis=-1, keepdims=True)
-        history.append(float(best_scores[0]))
-        if verbose:
-            print(
-                f"generation {generation + 1}/{generations}: best {best_scores[0]:.3f} "
-                f"({objective} {10 ** best_scores[0]:.4f} %), elite mean {best_scores.mean():.3f}"
-            )
-    actions = best_actions[0][:, 0] if config.action_mode == "discrete" else best_actions[0]
+    seeds = np.array([plant_seeds])  # one problem, the training plants its replicas
+
+    def score(candidates: np.ndarray):
+        return replica_scores(env, candidates, seeds, rate_margin, objective)
+
+    def report(generation: int, scores: np.ndarray) -> None:
+        best = scores[0]
+        print(
+            f"generation {generation + 1}/{generations}: best {best[0]:.3f} "
+            f"({objective} {10 ** best[0]:.4f} %), elite mean {best.mean():.3f}"
+        )
+
+    probs = coast_probs(config.max_episode_steps, dims, choices, initial_coast_prob)
+    found = cem_search(
+        score, probs[None], cem, [np.random.default_rng(seed)],
+        on_generation=report if verbose else None,
+    )  # fmt: skip
+    best = found.actions[0, 0]
+    actions = best[:, 0] if config.action_mode == "discrete" else best
     settings = {
         "n_plants": n_plants, "population": population, "generations": generations,
         "elite": elite, "smoothing": smoothing, "min_prob": min_prob,
@@ -405,9 +439,9 @@ def optimize_openloop(
         env_kwargs=kwargs,
         actions=actions,
         plant_seeds=plant_seeds,
-        objective=float(best_scores[0]),
+        objective=float(found.scores[0, 0]),
         settings=settings,
-        history=tuple(history),
+        history=tuple(found.history[0]),
         wall_time_s=time.perf_counter() - started,
     )
 
@@ -440,6 +474,5 @@ class OpenLoopPolicy:
                 )
 
     def act(self, obs: np.ndarray, env: SaferVectorEnv) -> np.ndarray:
-        elapsed = np.asarray(obs)[:, ELAPSED_INDEX].astype(np.float64)
-        step = np.rint(elapsed * env.config.max_episode_steps).astype(np.int64)
+        step = decision_steps(obs, env.config)
         return self._actions[np.clip(step, 0, self._actions.shape[0] - 1)]
