@@ -314,6 +314,9 @@ def _carry_over_validation(validator, source: Path, run_dir: Path, timesteps: in
     }
     scores = np.asarray(history["score"], dtype=float)
     validator.best = float(np.min(scores[keep]))
+    last_wall = validator.history["wall_seconds"][-1]
+    if np.isfinite(last_wall):  # the clock goes on from the resumed run's last validation
+        validator.started -= float(last_wall)
     # The source's best model is this score's only if no later validation beat it.
     best_is_kept = np.min(scores[keep]) <= np.min(scores)
     if source.resolve() != run_dir.resolve() and best_is_kept:

@@ -3,6 +3,7 @@ time, the score the evaluation reports, the history in evaluations.npz and its p
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -11,8 +12,10 @@ from agents.config import TrainConfig
 
 HISTORY_KEYS = (
     "timesteps", "eps_I_median", "eps_R_median", "crlb_I_median", "crlb_R_median",
-    "posterior_I_median", "posterior_shape_median", "score",
+    "posterior_I_median", "posterior_shape_median", "score", "wall_seconds",
 )  # fmt: skip
+"""What every validation appends to evaluations.npz; ``wall_seconds`` is the wall time since
+the validator was built, at the start of training (NaN in runs that predate it)."""
 
 
 def mean_log(first: np.ndarray, second: np.ndarray | None) -> np.ndarray:
@@ -45,6 +48,7 @@ class Validator:
         self.best = np.inf
         self.history: dict[str, list] = {key: [] for key in HISTORY_KEYS}
         self.rate_violations = 0  # in the last evaluation
+        self.started = time.perf_counter()
 
     def evaluate(self, policy, timesteps: int) -> tuple[dict[str, float], bool]:
         """Evaluate ``policy`` (an `agents.rollout.Policy`) after ``timesteps`` steps; returns
@@ -69,6 +73,7 @@ class Validator:
             "posterior_I_median": _median_or_nan(results.posterior_I),
             "posterior_shape_median": _median_or_nan(results.posterior_shape),
             "score": float(np.median(log_eps)),
+            "wall_seconds": time.perf_counter() - self.started,
         }
         for key, value in record.items():
             self.history[key].append(value)
