@@ -1,5 +1,6 @@
-"""The share of a short PPO run (the default training config, its own wrapper stack) spent
-inside the env."""
+"""A short PPO run of a training config's recipe (the default config unless told), on its own
+wrapper stack: training steps per second and where the wall time goes (the env, the rollout
+collection around it, the PPO update)."""
 
 from __future__ import annotations
 
@@ -12,8 +13,9 @@ from massprops.bench.timing import Sizes, timing
 from massprops_env.core import episodes
 
 
-def bench_ppo(sizes: Sizes) -> dict[str, Any]:
-    """A short PPO run with the default training config; share of wall time in the env."""
+def bench_ppo(sizes: Sizes, train_config: str | None = None) -> dict[str, Any]:
+    """A short PPO run with ``train_config`` (a name of configs/train/ or a path; None: the
+    default): its steps per second and the split of its wall time."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecEnvWrapper
@@ -47,7 +49,7 @@ def bench_ppo(sizes: Sizes) -> dict[str, Any]:
             finally:
                 self.seconds += time.perf_counter() - start
 
-    config = load_train_config()
+    config = load_train_config(train_config)
     saved_threads = torch.get_num_threads(), numba.get_num_threads()
     torch.set_num_threads(config.torch_threads)
     numba.set_num_threads(config.env_threads)
@@ -78,7 +80,10 @@ def bench_ppo(sizes: Sizes) -> dict[str, Any]:
         "steps_per_s": model.num_timesteps / wall,
         "timesteps": int(model.num_timesteps),
         "wall_s": wall,
+        "train_config": train_config or "default",
         "n_envs": config.n_envs,
+        "batch_size": kwargs["batch_size"],
+        "n_epochs": kwargs["n_epochs"],
         "n_steps": kwargs["n_steps"],
         "torch_threads": config.torch_threads,
         "env_threads": config.env_threads,

@@ -125,8 +125,12 @@ class _Progress:
             print(f"[{time.perf_counter() - self.start:6.1f} s] {what}", file=sys.stderr)
 
 
-def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=False) -> dict:
-    """Run every measurement; returns the results (what ``--json`` writes)."""
+def run_bench(
+    quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=False, train_config=None
+) -> dict:
+    """Run every measurement; returns the results (what ``--json`` writes). ``train_config``:
+    the training config whose recipe the PPO measurement runs (a name of configs/train/ or a
+    path; None: the default)."""
     sizes = QUICK if quick else FULL
     progress = _Progress(quiet)
     load_start = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
@@ -165,8 +169,8 @@ def run_bench(quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=
     machine = machine_info()  # after the parallel kernels ran (threading layer known)
     ppo = None
     if not skip_ppo:
-        progress("PPO (default training config)")
-        ppo = bench_ppo(sizes)
+        progress(f"PPO ({train_config or 'default'} training config)")
+        ppo = bench_ppo(sizes, train_config)
     rates = {n: v["env_steps_per_s"] for n, v in vector.items()}
     results: dict[str, Any] = {
         "single_steps_per_s": single["steps_per_s"],
@@ -446,9 +450,12 @@ def format_report(results: dict[str, Any]) -> str:
     if ppo is not None:
         rollouts = ppo["timesteps"] // (ppo["n_envs"] * ppo["n_steps"])
         lines.append(
-            f"  PPO, one run (not repeated): {ppo['timesteps']} steps = {ppo['n_envs']} envs x "
-            f"{ppo['n_steps']} steps x {rollouts} rollouts in {ppo['wall_s']:.1f} s; torch "
-            f"threads {ppo['torch_threads']}, env threads {ppo['env_threads']}"
+            f"  PPO ({ppo.get('train_config', 'default')} config), one run (not repeated): "
+            f"{ppo['timesteps']} steps = {ppo['n_envs']} envs x {ppo['n_steps']} steps x "
+            f"{rollouts} rollouts in {ppo['wall_s']:.1f} s ({ppo['steps_per_s']:,.0f} steps/s; "
+            f"{ppo.get('n_epochs', '?')} epochs of {ppo.get('batch_size', '?')}-sample "
+            f"minibatches); torch threads {ppo['torch_threads']}, env threads "
+            f"{ppo['env_threads']}"
         )
         lines.extend(f"    {100 * v:5.1f} %  {k}" for k, v in ppo["profile_share"].items())
     if missed:

@@ -28,6 +28,11 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     )
     parser.add_argument("--skip-ppo", action="store_true", help="leave out the PPO measurement")
     parser.add_argument(
+        "--train-config", metavar="NAME|FILE",
+        help="the training config whose recipe the PPO measurement runs: a name of "
+        "configs/train/ or a YAML file (default: default)",
+    )  # fmt: skip
+    parser.add_argument(
         "--seed", type=int, default=0, help="seed of actions and plants (default 0)"
     )
     parser.add_argument(
@@ -48,9 +53,19 @@ def main(argv: list[str] | None = None, prog: str = "massprops bench") -> int:
     args = parser.parse_args(argv)
     # Check the output location before the run, so that a bad path costs no time.
     check_output_file(parser, args.json, "--json")
+    if args.train_config is not None:
+        from agents.config import load_train_config
+
+        try:
+            load_train_config(args.train_config)
+        except ValueError as error:
+            parser.error(f"--train-config: {error}")
     from massprops.bench.suite import format_report, run_bench
 
-    results = run_bench(quick=args.quick, skip_ppo=args.skip_ppo, seed=args.seed, quiet=args.quiet)
+    results = run_bench(
+        quick=args.quick, skip_ppo=args.skip_ppo, seed=args.seed, quiet=args.quiet,
+        train_config=args.train_config,
+    )  # fmt: skip
     print(format_report(results))
     if args.json is not None:
         try:

@@ -53,6 +53,7 @@ def test_quick_run_writes_every_required_key_as_a_finite_positive_number(tmp_pat
     [
         (["--fast"], "unrecognized arguments: --fast"),
         (["--seed", "x"], "argument --seed: invalid int value: 'x'"),
+        (["--train-config", "defualt"], "--train-config: unknown train config 'defualt'"),
     ],
 )
 def test_bad_arguments_are_argparse_errors(argv, message, capsys):
