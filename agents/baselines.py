@@ -20,6 +20,11 @@ For the information limit both come again with other objectives: ``oed`` and
 the final posterior bound under calibration priors; ``greedy_crlb`` and ``greedy_posterior``
 the greedy planner scoring the same two bounds, predicted on nominal twins of the bodies.
 
+As references, ``oracle``, ``oracle_crlb`` and ``oracle_posterior`` (`agents.oracle`) optimize,
+for each plant of an evaluation, its own open-loop timeline on its true plant (for the LSE's
+error, the Cramér–Rao bound and the posterior bound), warm-started from the population plan
+above.
+
 `make_baseline` builds every one by name (`BASELINES`).
 
 Held-out plants 100000-100199, default kwargs and settings: median eps (eps_I / eps_R in
@@ -54,6 +59,7 @@ from agents.openloop import (  # noqa: F401 (the open loop's public names, also 
     planning_priors,
     resolve_env_kwargs,
 )
+from agents.oracle import ORACLE_NAMES, make_oracle
 from massprops_env.config import EnvConfig, error_preset
 from massprops_env.core.dynamics import propagate
 from massprops_env.core.estimator import EstimatorBatch
@@ -546,7 +552,10 @@ class GreedyPolicy:
 # Registry
 # ----------------------------------------------------------------------------------------------
 
-BASELINES = ("greedy", "openloop", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior")
+BASELINES = (
+    "greedy", "openloop", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior",
+    *ORACLE_NAMES.values(),
+)  # fmt: skip
 PLAN_NAMES = {"lse": "openloop", "crlb": "oed", "posterior": "oed_posterior"}
 """The baseline a loaded plan is named after, by its objective."""
 
@@ -567,12 +576,17 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict[str, Any] | None = No
       (``information="fisher"``); ``"greedy_posterior"`` scoring the predicted posterior
       bound under calibration priors (``information="posterior"``; the world's priors, else
       the flight preset's).
+    - ``"oracle"``, ``"oracle_crlb"``, ``"oracle_posterior"``: `agents.oracle.OraclePolicy`
+      for the LSE's error, the Cramér–Rao bound and the posterior bound, each env's own
+      timeline optimized on its true plant (`agents.oracle.make_oracle` takes the options).
 
     Raises ValueError for an unknown name (listing the known ones), an unknown env id or
     invalid options.
     """
     if name not in BASELINES:
         raise ValueError(f"unknown baseline {name!r}; known: {', '.join(BASELINES)}")
+    if name in ORACLE_NAMES.values():
+        return make_oracle(name, env_id, env_kwargs, **options)
     kwargs = resolve_env_kwargs(env_id, env_kwargs)
     if name == "greedy":
         return GreedyPolicy(**options)

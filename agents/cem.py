@@ -80,11 +80,13 @@ class CemResult:
         actions: the elite, best first (P, elite, T, D) ints.
         scores: their scores (P, elite).
         history: the best score after every generation (P, generations).
+        warm_scores: the scores of the ``warm`` timelines (P, S), None without them.
     """
 
     actions: np.ndarray
     scores: np.ndarray
     history: np.ndarray
+    warm_scores: np.ndarray | None = None
 
 
 def coast_probs(steps: int, dims: int, choices: int, coast_prob: float) -> np.ndarray:
@@ -125,7 +127,8 @@ def cem_search(
             the elite's scores (P, elite), best first.
 
     Returns:
-        each problem's elite, its scores and the history of its best score.
+        each problem's elite, its scores, the history of its best score and the warm
+        timelines' scores.
     """
     probs = np.array(probs, dtype=np.float64)
     n_problems, steps, dims, choices = probs.shape
@@ -144,6 +147,7 @@ def cem_search(
                 f"got {warm.shape}"
             )
         best_actions, best_scores = _scored(score, warm)
+    warm_scores = None if warm is None else best_scores.copy()
     population, elite, smoothing = settings.population, settings.elite, settings.smoothing
     history = np.zeros((n_problems, settings.generations))
     for generation in range(settings.generations):
@@ -164,7 +168,7 @@ def cem_search(
         history[:, generation] = best_scores[:, 0]
         if on_generation is not None:
             on_generation(generation, best_scores)
-    return CemResult(actions=best_actions, scores=best_scores, history=history)
+    return CemResult(best_actions, best_scores, history, warm_scores)
 
 
 def _scored(score: ScoreFunction, timelines: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

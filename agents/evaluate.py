@@ -21,7 +21,9 @@ training plants; or the path of a saved plan .json), "greedy" (a model-based inf
 planner), and for the information limit "oed" (the timeline optimized for the Cramér–Rao
 bound), "greedy_crlb" (the planner scoring the Fisher information of the rates),
 "oed_posterior" (the timeline optimized for the posterior bound under calibration priors) and
-"greedy_posterior" (the planner scoring that posterior bound)."""
+"greedy_posterior" (the planner scoring that posterior bound); and as references, "oracle",
+"oracle_crlb" and "oracle_posterior" (`agents.oracle`: each plant's own timeline, optimized on
+its true plant for the LSE's error, the Cramér–Rao bound and the posterior bound)."""
 
 from __future__ import annotations
 
@@ -51,7 +53,10 @@ from massprops_env.config import ERROR_FIELDS, EnvConfig
 
 SCRIPTED = ("single", "triple", "thrusting")
 SIMPLE = ("random", "coast")
-PLANNERS = ("openloop", "greedy", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior")
+PLANNERS = (
+    "openloop", "greedy", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior", "oracle",
+    "oracle_crlb", "oracle_posterior",
+)  # fmt: skip
 """`agents.baselines.BASELINES`, named here without importing the compiled core."""
 KNOWN_NAMES = SCRIPTED + SIMPLE + PLANNERS
 REFERENCE = "triple"
