@@ -4,7 +4,11 @@
 Every policy runs one episode on each of COUNT plants: vector env i is reset with seed
 START + i, which fixes its plant (drawn from the env's distribution) and all its gyro noise,
 so every policy meets exactly the same plants and noise. The triple spin-up is always
-evaluated: every policy's median eps(I) is reported as a ratio to it.
+evaluated: every policy's median eps(I) is reported as a ratio to it (``/ triple``,
+``ratio_to_triple``). When the LSE oracle (``oracle``) is among the policies, every median
+eps(I) is also reported over the oracle's on the same plants and noise (``/ oracle``,
+``ratio_to_oracle``, a ratio of medians as ``/ triple`` is; None without the oracle), and with
+``--estimators`` the ML's median eps(I) over the ML's on the oracle's episodes.
 
 The plants are the env's ``plant`` (``massprops evaluate --plants``): drawn around Table 2,
 Table 2 itself, drawn from the crew population (with its spread), or a plant file's K plants,
@@ -53,17 +57,20 @@ from massprops_env.config import ERROR_FIELDS, EnvConfig
 
 SCRIPTED = ("single", "triple", "thrusting")
 SIMPLE = ("random", "coast")
+ORACLES = ("oracle", "oracle_crlb", "oracle_posterior")
+"""`agents.oracle.ORACLE_NAMES`' values, named here without importing the compiled core."""
 PLANNERS = (
-    "openloop", "greedy", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior", "oracle",
-    "oracle_crlb", "oracle_posterior",
+    "openloop", "greedy", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior", *ORACLES,
 )  # fmt: skip
 """`agents.baselines.BASELINES`, named here without importing the compiled core."""
 KNOWN_NAMES = SCRIPTED + SIMPLE + PLANNERS
 REFERENCE = "triple"
+ORACLE = "oracle"
+"""The oracle the eps(I) tables divide by: the LSE oracle (`agents.oracle`)."""
 RESULT_KEYS = (
     "eps_I_median", "eps_I_mean", "eps_I_p10", "eps_I_p90", "eps_R_median", "cond_median",
     "jet_seconds_mean", "peak_rate_deg_s", "rate_violations", "shielded_actions",
-    "ratio_to_triple",
+    "ratio_to_triple", "ratio_to_oracle",
 )  # fmt: skip
 
 
@@ -166,7 +173,12 @@ class PolicyResult:
     results: EpisodeResults
     estimates: dict | None = None
 
-    def summary(self, reference_median: float) -> dict[str, Any]:
+    def summary(
+        self, reference_median: float, oracle_median: float | None = None
+    ) -> dict[str, Any]:
+        """The figures of `RESULT_KEYS`: the ratios are this policy's median eps(I) over
+        ``reference_median`` (the triple spin-up's) and ``oracle_median`` (the oracle's;
+        ``ratio_to_oracle`` None without it)."""
         r = self.results
         p10, median, p90 = np.percentile(r.eps_I, [10, 50, 90])
         return {
@@ -183,6 +195,7 @@ class PolicyResult:
                 None if r.shielded_actions is None else int(np.sum(r.shielded_actions))
             ),
             "ratio_to_triple": float(median / reference_median),
+            "ratio_to_oracle": None if oracle_median is None else float(median / oracle_median),
         }
 
 
@@ -260,6 +273,11 @@ def evaluate_policies(
                 "evaluation's; evaluate it on its own env (omit --env-id / --env-config / "
                 "--env-kwarg)"
             )
+    if set(specs) & set(ORACLES):  # a world the oracle cannot fly is named before any work
+        from agents.openloop import resolve_env_kwargs
+        from agents.oracle import check_oracle_world
+
+        check_oracle_world(resolve_env_kwargs(env_id, env_kwargs))
     report = progress or (lambda done, total, label: None)
     report(0, len(specs), "")
     if priors is not None:
@@ -348,7 +366,8 @@ def summarize(
     results: dict[str, PolicyResult], env_id: str, seeds: tuple[int, int]
 ) -> dict[str, Any]:
     reference = float(np.median(results[REFERENCE].results.eps_I))
-    policies = {name: r.summary(reference) for name, r in results.items()}
+    oracle = float(np.median(results[ORACLE].results.eps_I)) if ORACLE in results else None
+    policies = {name: r.summary(reference, oracle) for name, r in results.items()}
     if results[REFERENCE].estimates is not None:
         from agents.estimators import summarize as summarize_estimators
 
@@ -357,9 +376,11 @@ def summarize(
                 summarize_estimators(r.estimates, r.results.crlb_I, r.results.crlb_R)
             )
         if "ml" in results[REFERENCE].estimates:
-            triple_ml = policies[REFERENCE]["estimators"]["ml"]["eps_I_median"]
-            for p in policies.values():
-                p["ml_ratio_to_triple"] = p["estimators"]["ml"]["eps_I_median"] / triple_ml
+            ml = {name: p["estimators"]["ml"]["eps_I_median"] for name, p in policies.items()}
+            for name, p in policies.items():
+                p["ml_ratio_to_triple"] = ml[name] / ml[REFERENCE]
+                if oracle is not None:
+                    p["ml_ratio_to_oracle"] = ml[name] / ml[ORACLE]
     return {"env_id": env_id, "seeds": [seeds[0], seeds[1]], "policies": policies}
 
 
@@ -368,11 +389,12 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
     table after it (`format_information_table`)."""
     full = any(p["eps_R_median"] is not None for p in summary["policies"].values())
     shield = any(p.get("shielded_actions") is not None for p in summary["policies"].values())
+    oracle = any(p.get("ratio_to_oracle") is not None for p in summary["policies"].values())
     headers = ["policy", "ε(I) median %", "mean", "p10", "p90"]
     headers += ["ε(R) median %"] if full else []
     headers += ["cond median", "jet-s mean", "peak deg/s", "rate viol."]
     headers += ["shielded"] if shield else []
-    headers += ["ε(I) / triple"]
+    headers += ["ε(I) / triple"] + (["ε(I) / oracle"] if oracle else [])
     rows = []
     for name, p in summary["policies"].items():
         row = [
@@ -387,12 +409,18 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
         row += [str(p["rate_violations"])]
         row += [str(p["shielded_actions"])] if shield else []
         row += [f"{p['ratio_to_triple']:.3f}"]
+        row += [f"{p['ratio_to_oracle']:.3f}"] if oracle else []
         rows.append(row)
     start, count = summary["seeds"]
     footer = (
         f"{summary['env_id']}: {count} held-out plants and noise seeds "
         f"{start}..{start + count - 1}, the same for every policy"
     )
+    if oracle:
+        footer += (
+            "; ε(I) / oracle: each median over the LSE oracle's (each plant's own timeline, "
+            "optimized on its true plant)"
+        )
     if shield:
         footer += (
             "; rate shield on: 'shielded' counts the actions it flew as coasts (all episodes)"
@@ -422,6 +450,8 @@ def format_information_table(summary: dict[str, Any], markdown: bool = False) ->
         headers += [f"{label} RMS ε({g})/crlb" for g in groups] + [f"{label} conv."]
     if "ml_ratio_to_triple" in first:
         headers.append("ML ε(I) / triple's")
+    if "ml_ratio_to_oracle" in first:
+        headers.append("ML ε(I) / oracle's")
     rows = []
     for policy, p in policies.items():
         row = [policy] + [_g(p[f"crlb_{g}_median"]) for g in groups]
@@ -432,6 +462,8 @@ def format_information_table(summary: dict[str, Any], markdown: bool = False) ->
             row.append(f"{100 * e['converged_fraction']:.1f} %")
         if "ml_ratio_to_triple" in p:
             row.append(f"{p['ml_ratio_to_triple']:.3f}")
+        if "ml_ratio_to_oracle" in p:
+            row.append(f"{p['ml_ratio_to_oracle']:.3f}")
         rows.append(row)
     footer = (
         "crlb: the Cramér–Rao bound of each episode's data on its true plant (RMS relative "

@@ -29,7 +29,7 @@ from massprops.arguments import (
 from massprops.progress import Progress
 
 RUNS_DIR = Path("runs")
-DEFAULT_COMPARISON = "triple,single,thrusting,random,coast,openloop,greedy"
+DEFAULT_COMPARISON = "triple,single,thrusting,random,coast,openloop,greedy,oracle"
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -103,17 +103,40 @@ def _config(parser: argparse.ArgumentParser, args: argparse.Namespace):
         parser.error(str(error))
 
 
-def main(argv: list[str] | None = None, prog: str = "massprops train") -> int:
-    parser = build_parser(prog)
-    args = parser.parse_args(argv)
-    check_output_file(parser, args.json, "--json")
-    config = _config(parser, args)
-    from agents.evaluate import parse_policy_list
+def _comparison(parser: argparse.ArgumentParser, args: argparse.Namespace, config) -> list[str]:
+    """The policies of ``--evaluate``, checked before training. The oracle refuses a world
+    whose errors each episode draws (`agents.oracle.check_oracle_world`): asked for by
+    ``--evaluate``, that is an error; in the default list, the comparison leaves it out and
+    says so on stderr."""
+    import sys
+
+    from agents.evaluate import ORACLES, parse_policy_list
 
     try:
         compare = parse_policy_list(args.evaluate)
     except ValueError as error:
         parser.error(str(error))
+    if not set(compare) & set(ORACLES):
+        return compare
+    from agents.openloop import resolve_env_kwargs
+    from agents.oracle import check_oracle_world
+
+    try:
+        check_oracle_world(resolve_env_kwargs(config.env_id, config.env_kwargs))
+    except ValueError as error:
+        if args.evaluate != DEFAULT_COMPARISON:
+            parser.error(f"--evaluate: {error}")
+        print(f"the comparison leaves out the oracle: {error}", file=sys.stderr)
+        return [spec for spec in compare if spec not in ORACLES]
+    return compare
+
+
+def main(argv: list[str] | None = None, prog: str = "massprops train") -> int:
+    parser = build_parser(prog)
+    args = parser.parse_args(argv)
+    check_output_file(parser, args.json, "--json")
+    config = _config(parser, args)
+    compare = _comparison(parser, args, config)
     if args.trainer == "sb3" and (args.env_runners or args.address):
         parser.error("--env-runners and --address are RLlib options: add --trainer rllib")
     if args.trainer == "rllib" and args.resume is not None:

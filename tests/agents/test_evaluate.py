@@ -145,3 +145,108 @@ def test_evaluation_knows_every_baseline_by_name():
     from agents.evaluate import PLANNERS
 
     assert sorted(PLANNERS) == sorted(BASELINES)
+
+
+# ---------------------------------------------------------------- the oracle as a reference
+
+
+def _episodes(eps_I):
+    from agents.rollout import EpisodeResults
+
+    n = len(eps_I)
+    return EpisodeResults(
+        eps_I=np.asarray(eps_I, dtype=float), eps_R=None, cond=np.ones(n),
+        jet_seconds=np.full(n, 30.0), peak_rate_deg_s=np.full(n, 40.0),
+        rate_violation=np.zeros(n, dtype=bool), steps=np.full(n, 60), trace={},
+    )  # fmt: skip
+
+
+def test_the_oracle_column_is_each_median_over_the_oracles():
+    from agents.evaluate import PolicyResult, format_table
+
+    medians = {"triple": 0.2, "oracle": 0.04, "openloop": 0.05, "oracle_crlb": 0.06}
+    results = {
+        name: PolicyResult(name, _episodes([0.5 * m, m, 3.0 * m])) for name, m in medians.items()
+    }
+    summary = summarize(results, INERTIA_ENV_ID, (100000, 3))
+    policies = summary["policies"]
+    for name, median in medians.items():
+        assert policies[name]["ratio_to_oracle"] == pytest.approx(median / 0.04), name
+        assert policies[name]["ratio_to_triple"] == pytest.approx(median / 0.2), name
+    lines = format_table(summary).splitlines()
+    assert lines[0].endswith("ε(I) / triple  ε(I) / oracle")
+    row = {line.split()[0]: line.split() for line in lines[2:6]}
+    assert row["openloop"][-2:] == ["0.250", "1.250"] and row["oracle"][-1] == "1.000"
+    assert "ε(I) / oracle: each median over the LSE oracle's" in lines[-1]
+    markdown = format_table(summary, markdown=True).splitlines()
+    assert markdown[0].endswith("| ε(I) / triple | ε(I) / oracle |")
+    # Without the LSE oracle (another oracle is no eps(I) reference): no column, None.
+    del results["oracle"]
+    without = summarize(results, INERTIA_ENV_ID, (100000, 3))
+    assert all(p["ratio_to_oracle"] is None for p in without["policies"].values())
+    assert "/ oracle" not in format_table(without).splitlines()[0]
+
+
+def test_the_information_table_gives_the_mls_error_over_the_oracles():
+    from dataclasses import replace
+
+    from agents.estimators import EstimatorEpisodes
+    from agents.evaluate import PolicyResult, format_information_table
+
+    def result(name, lse, ml):
+        episodes = replace(_episodes([lse] * 3), crlb_I=np.full(3, 0.01))
+        estimates = {"ml": EstimatorEpisodes(np.full(3, ml), None, np.ones(3, dtype=bool))}
+        return PolicyResult(name, episodes, estimates)
+
+    results = {"triple": result("triple", 0.2, 0.02), "oracle": result("oracle", 0.04, 0.008),
+               "greedy": result("greedy", 0.09, 0.012)}  # fmt: skip
+    summary = summarize(results, INERTIA_ENV_ID, (100000, 3))
+    assert summary["policies"]["greedy"]["ml_ratio_to_oracle"] == pytest.approx(1.5)
+    assert summary["policies"]["greedy"]["ml_ratio_to_triple"] == pytest.approx(0.6)
+    lines = format_information_table(summary).splitlines()
+    assert lines[0].endswith("ML ε(I) / triple's  ML ε(I) / oracle's")
+    assert next(line for line in lines if line.startswith("greedy")).split()[-2:] == [
+        "0.600", "1.500",
+    ]  # fmt: skip
+    del results["oracle"]
+    assert "oracle" not in format_information_table(
+        summarize(results, INERTIA_ENV_ID, (100000, 3))).splitlines()[0]  # fmt: skip
+
+
+def test_evaluating_the_oracle_reports_every_policy_over_it(monkeypatch, tmp_path):
+    """The oracle flies the same plants and noise as the others: through `evaluate_policies`
+    with a small search (its default settings are the ones measured for 200 plants)."""
+    import functools
+    import json
+
+    import agents.oracle as oracle
+    from agents.evaluate import format_table, write_outputs
+    from agents.openloop import optimize_openloop
+    from massprops_env.config import EnvConfig
+
+    small = oracle.OracleSettings(population=3, generations=1, elite=1, draws=2)
+    monkeypatch.setitem(oracle.ORACLE_DEFAULTS, "lse", small)
+    monkeypatch.setattr(oracle, "optimize_openloop", functools.partial(
+        optimize_openloop, n_plants=2, population=6, generations=2, elite=2))  # fmt: skip
+    seeds = (100000, 4)
+    results = evaluate_policies(["oracle", "single"], INERTIA_ENV_ID, INERTIA, seeds)
+    summary = summarize(results, INERTIA_ENV_ID, seeds)
+    policies = summary["policies"]
+    assert policies["oracle"]["ratio_to_oracle"] == 1.0
+    for name in ("single", "triple"):
+        assert policies[name]["ratio_to_oracle"] == pytest.approx(
+            np.median(results[name].results.eps_I) / np.median(results["oracle"].results.eps_I)
+        )
+    assert "ε(I) / oracle" in format_table(summary).splitlines()[0]
+    write_outputs(summary, results, tmp_path, EnvConfig(**INERTIA))
+    written = json.loads((tmp_path / "evaluation.json").read_text())
+    assert written["policies"]["single"]["ratio_to_oracle"] == policies["single"]["ratio_to_oracle"]
+    assert "ratio_to_oracle" in (tmp_path / "evaluation.csv").read_text().splitlines()[0]
+
+
+def test_a_world_the_oracle_cannot_fly_is_named_before_any_policy_flies():
+    calls = []
+    with pytest.raises(ValueError, match=r"thrust_error=0.02: the oracle cannot optimize"):
+        evaluate_policies(["single", "oracle"], INERTIA_ENV_ID, {**INERTIA, "thrust_error": 0.02},
+                          (100000, 2), progress=lambda *a: calls.append(a))  # fmt: skip
+    assert calls == []

@@ -157,7 +157,9 @@ def test_the_shielded_oracle_flies_population_plants_within_the_limit():
 
 
 def test_the_oracles_are_baselines_by_name(warm_plan, tmp_path):
-    assert set(ORACLE_NAMES.values()) <= set(BASELINES)
+    from agents.evaluate import ORACLES
+
+    assert set(ORACLE_NAMES.values()) == set(ORACLES) and set(ORACLES) <= set(BASELINES)
     path = tmp_path / "plan.json"
     warm_plan.save(path)
     oracle = make_baseline("oracle", INERTIA_ENV_ID, {}, plan_path=path, draws=3)

@@ -72,6 +72,8 @@ def test_resume_refuses_a_folder_of_another_command(tmp_path, capsys):
         (["--env-kwarg", "plant"], "expected KEY=VALUE"),
         (["--env-config", "no_such_world"], "unknown env config 'no_such_world'"),
         (["--evaluate", "triple,wizard"], "unknown policy 'wizard'"),
+        (["--env-kwarg", "thrust_error=0.02", "--evaluate", "oracle"],
+         "--evaluate: env_kwargs thrust_error=0.02: the oracle cannot optimize this world"),
         (["--eval-seeds", "5:-1"], "START:COUNT"),
         (["--resume", "/nonexistent/run"], "does not exist"),
         (["--resume", "README.md"], "no model zip there"),
@@ -84,3 +86,25 @@ def test_bad_arguments_are_argparse_errors_naming_them(argv, message, capsys):
         main(argv)
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_the_default_comparison_leaves_out_an_oracle_that_cannot_fly_the_world(capsys):
+    import argparse
+
+    from massprops.commands.train import DEFAULT_COMPARISON, _comparison, build_parser
+
+    class Config:
+        env_id = "MassProps/SaferInertia-v0"
+        env_kwargs = {"thrust_error": 0.02}
+
+    args = argparse.Namespace(evaluate=DEFAULT_COMPARISON)
+    compare = _comparison(build_parser("massprops train"), args, Config)
+    assert "oracle" in DEFAULT_COMPARISON.split(",") and "oracle" not in compare
+    assert compare == [s for s in DEFAULT_COMPARISON.split(",") if s != "oracle"]
+    assert "the comparison leaves out the oracle: env_kwargs thrust_error=0.02" in (
+        capsys.readouterr().err
+    )
+    Config.env_kwargs = {}
+    assert _comparison(build_parser("massprops train"), args, Config) == (
+        DEFAULT_COMPARISON.split(",")
+    )
