@@ -33,7 +33,8 @@ class PPOParams:
     """stable-baselines3 PPO hyperparameters (its argument names and meanings).
 
     ``learning_rate_schedule``: "constant", or "linear" (from ``learning_rate`` down to 0 at
-    the end of training).
+    the end of training). ``target_kl``: stop an update's epochs once the approximate KL
+    divergence from the rollout's policy passes 1.5 x this (SB3's early stopping; 0: never).
     """
 
     learning_rate: float = 3e-4
@@ -47,6 +48,7 @@ class PPOParams:
     ent_coef: float = 0.01
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
+    target_kl: float = 0.0
     net_arch: tuple[int, ...] = (128, 128)
     activation_fn: str = "tanh"
 
@@ -60,6 +62,7 @@ class PPOParams:
             "learning_rate_schedule", self.learning_rate_schedule, f"must be one of {SCHEDULES}",
         )  # fmt: skip
         _require(self.clip_range > 0, "clip_range", self.clip_range, "must be positive")
+        _require(self.target_kl >= 0, "target_kl", self.target_kl, "must be >= 0 (0: none)")
         arch = self.net_arch
         ok = isinstance(arch, (list, tuple)) and len(arch) > 0
         ok = ok and all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in arch)
@@ -80,6 +83,7 @@ class PPOParams:
         kwargs = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
         if self.learning_rate_schedule == "linear":
             kwargs["learning_rate"] = LinearSchedule(self.learning_rate)
+        kwargs["target_kl"] = self.target_kl if self.target_kl > 0 else None
         activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[self.activation_fn]
         kwargs["policy_kwargs"] = {"net_arch": list(self.net_arch), "activation_fn": activation}
         return kwargs

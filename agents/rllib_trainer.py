@@ -99,6 +99,11 @@ def algorithm_config(config: TrainConfig, env_runners: int = 0):
 
     if config.normalize_observations:
         raise ValueError("normalize_observations=True: not supported by the RLlib trainer")
+    if config.ppo.target_kl > 0:
+        raise ValueError(
+            f"ppo.target_kl={config.ppo.target_kl}: SB3's KL early stopping has no RLlib "
+            "counterpart; set it to 0 for --trainer rllib"
+        )
     ppo = config.ppo
     training = {rllib: getattr(ppo, ours) for ours, rllib in TRAINING_KEYS.items()}
     if ppo.learning_rate_schedule == "linear":  # [[timestep, value], ...], interpolated

@@ -52,8 +52,11 @@ def test_the_yaml_means_the_same_to_rllib():
     config = load_train_config()
     rllib = algorithm_config(config)
     ppo = config.ppo
+    lr = ppo.learning_rate
+    if ppo.learning_rate_schedule == "linear":  # RLlib's [[timestep, value], ...] schedule
+        lr = [[0, ppo.learning_rate], [config.total_timesteps, 0.0]]
     assert (rllib.lr, rllib.gamma, rllib.lambda_, rllib.clip_param) == (
-        ppo.learning_rate, ppo.gamma, ppo.gae_lambda, ppo.clip_range
+        lr, ppo.gamma, ppo.gae_lambda, ppo.clip_range
     )  # fmt: skip
     assert (rllib.entropy_coeff, rllib.vf_loss_coeff, rllib.grad_clip) == (
         ppo.ent_coef, ppo.vf_coef, ppo.max_grad_norm

@@ -130,6 +130,13 @@ def test_linear_learning_rate_schedule():
         PPOParams(learning_rate_schedule="cosine")
 
 
+def test_kl_early_stopping_reaches_ppo_only_when_asked_for():
+    assert PPOParams().sb3_kwargs()["target_kl"] is None
+    assert PPOParams(target_kl=0.02).sb3_kwargs()["target_kl"] == 0.02
+    with pytest.raises(ValueError, match=r"target_kl=-0\.1: must be >= 0"):
+        PPOParams(target_kl=-0.1)
+
+
 def test_observation_normalization_is_saved_and_used_by_evaluation(tmp_path):
     from agents.evaluate import make_policy
 
