@@ -1,5 +1,5 @@
 """The oracle: for every plant of an evaluation, an open-loop jet timeline optimized for *that*
-plant, the per-plant optimum that the evaluation's policies are measured against.
+plant by a search that knows it, a reference the evaluation's policies are measured against.
 
 `OraclePolicy` implements the `agents.rollout.Policy` protocol. In ``reset(env)``, called
 after the env's reset, it reads each env's true plant of the episode just begun (its inertia
@@ -311,6 +311,7 @@ class OraclePolicy:
             )
 
         found = cem_search(score, probs, settings.cem, rngs, warm, report)
+        self._envs.clear()  # the candidates' envs hold every draw's noise: let them go
         best = found.actions[:, 0]
         self.scores, self.warm_scores = found.scores[:, 0], found.warm_scores[:, 0]
         self.noise_seeds = seeds
@@ -338,7 +339,7 @@ class OraclePolicy:
         return both, None if coasted[0] is None else np.concatenate(coasted)
 
     def _env(self, num_envs: int) -> SaferVectorEnv:
-        """The candidates' env of ``num_envs`` envs (kept for the next generation)."""
+        """The candidates' env of ``num_envs`` envs (kept for the search's next generation)."""
         if num_envs not in self._envs:
             self._envs[num_envs] = SaferVectorEnv(
                 num_envs=num_envs, **{**self.kwargs, **self._tracking},

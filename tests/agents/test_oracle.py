@@ -156,6 +156,19 @@ def test_the_shielded_oracle_flies_population_plants_within_the_limit():
     assert (oracle.scores <= oracle.warm_scores).all()
 
 
+def test_the_full_env_with_multidiscrete_actions():
+    from massprops_env.config import FULL_ENV_ID
+
+    kwargs = {"action_mode": "multidiscrete"}
+    oracle = make_baseline("oracle", FULL_ENV_ID, kwargs, population=4, generations=1,
+                           elite=2, draws=2, plan_options=PLAN)  # fmt: skip
+    env = SaferVectorEnv(num_envs=2, autoreset_mode="SameStep",
+                         **resolve_env_kwargs(FULL_ENV_ID, kwargs))  # fmt: skip
+    results = rollout(oracle, env, seed=HELD_OUT)
+    assert oracle.plans.shape == (2, env.config.max_episode_steps, 6)
+    assert (oracle.scores <= oracle.warm_scores).all() and results.eps_R is not None
+
+
 def test_the_oracles_are_baselines_by_name(warm_plan, tmp_path):
     from agents.evaluate import ORACLES
 
