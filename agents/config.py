@@ -137,6 +137,10 @@ class TrainConfig:
         checkpoint_freq: save a checkpoint every this many steps (0: never).
         normalize_observations: wrap in VecNormalize (observations only; the statistics are
             saved in the run folder).
+        time_limit_terminal: the episode's time limit ends it as a terminal state, not a
+            truncation (no value bootstrap at the last observation; see
+            `massprops_env.sb3.SaferSB3VecEnv`): the env's horizon is fixed and its
+            observation carries the time, so the time limit is part of the task.
         torch_threads: torch intra-op threads (1: fastest on this 2-core machine).
         env_threads: numba threads for stepping the envs (1: they alternate with PPO's update).
         time_limit_minutes: stop training after this much wall time even if fewer than
@@ -154,6 +158,7 @@ class TrainConfig:
     eval: EvalParams = field(default_factory=EvalParams)
     checkpoint_freq: int = 500_000
     normalize_observations: bool = False
+    time_limit_terminal: bool = False
     torch_threads: int = 1
     env_threads: int = 1
     time_limit_minutes: float = 0.0

@@ -99,6 +99,11 @@ def algorithm_config(config: TrainConfig, env_runners: int = 0):
 
     if config.normalize_observations:
         raise ValueError("normalize_observations=True: not supported by the RLlib trainer")
+    if config.time_limit_terminal:
+        raise ValueError(
+            "time_limit_terminal=True: RLlib's env runner bootstraps a truncated episode "
+            "itself; set it to false for --trainer rllib"
+        )
     if config.ppo.target_kl > 0:
         raise ValueError(
             f"ppo.target_kl={config.ppo.target_kl}: SB3's KL early stopping has no RLlib "

@@ -85,8 +85,9 @@ def build_training_env(config: TrainConfig, n_envs: int | None = None, seed: int
     # PPO reads no env info beyond terminal_observation and TimeLimit.truncated (always
     # there): copying the rest into 16 dicts a step would only cost time.
     venv = make_sb3_vec_env(
-        config.env_id, n_envs or config.n_envs, info_keys=(), **config.env_kwargs
-    )
+        config.env_id, n_envs or config.n_envs, info_keys=(),
+        time_limit_terminal=config.time_limit_terminal, **config.env_kwargs,
+    )  # fmt: skip
     venv = VecMonitor(venv)
     seed_training_env(venv, config if seed is None else _with_seed(config, seed))
     return venv

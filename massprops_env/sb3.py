@@ -35,14 +35,27 @@ class SaferSB3VecEnv(VecEnv):
             vectorization_mode="vector_entry_point", autoreset_mode="SameStep")``.
         info_keys: info entries copied into each env's info dict (all by default; a short
             list saves time at large N).
+        time_limit_terminal: report an episode that reaches its time limit as a plain end
+            (``TimeLimit.truncated`` False), so that SB3 does not bootstrap its return with
+            the value of the last observation. Right for a fixed-horizon task whose
+            observation carries the time (the env's elapsed fraction): there the time limit
+            is part of the task, and a bootstrap from a state the value function never
+            trains on is a bias that gamma = 1 lets grow without bound. False (SB3's
+            convention): a time limit is a truncation, bootstrapped.
     """
 
-    def __init__(self, vector_env: gym.vector.VectorEnv, info_keys: Sequence[str] | None = None):
+    def __init__(
+        self,
+        vector_env: gym.vector.VectorEnv,
+        info_keys: Sequence[str] | None = None,
+        time_limit_terminal: bool = False,
+    ):
         mode = vector_env.metadata.get("autoreset_mode")
         if mode != AutoresetMode.SAME_STEP:
             raise ValueError(f"the vector env must autoreset in SAME_STEP mode, it is {mode!r}")
         self.vector_env = vector_env
         self.info_keys = None if info_keys is None else tuple(info_keys)
+        self.time_limit_terminal = bool(time_limit_terminal)
         self._actions: np.ndarray | None = None
         super().__init__(
             vector_env.num_envs, vector_env.single_observation_space, vector_env.single_action_space
@@ -85,8 +98,9 @@ class SaferSB3VecEnv(VecEnv):
                 self.reset_infos[i] = infos[i]
                 infos[i] = final_info[i]
                 infos[i]["terminal_observation"] = info["final_obs"][i]
+        bootstrapped = truncated & ~terminated & (not self.time_limit_terminal)
         for i in range(self.num_envs):
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            infos[i]["TimeLimit.truncated"] = bool(bootstrapped[i])
         return obs, np.asarray(rewards, dtype=np.float32), dones, infos
 
     def close(self) -> None:
@@ -146,16 +160,18 @@ def make_sb3_vec_env(
     num_envs: int,
     seed: int | None = None,
     info_keys: Sequence[str] | None = None,
+    time_limit_terminal: bool = False,
     **env_kwargs: Any,
 ) -> SaferSB3VecEnv:
     """The native vector env of ``env_id`` with ``num_envs`` envs in SAME_STEP autoreset
-    (SB3's convention), as an SB3 VecEnv (``info_keys``: see `SaferSB3VecEnv`)."""
+    (SB3's convention), as an SB3 VecEnv (``info_keys``, ``time_limit_terminal``: see
+    `SaferSB3VecEnv`)."""
     vector_env = gym.make_vec(
         env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
         autoreset_mode=AutoresetMode.SAME_STEP,
         **({"info_keys": tuple(info_keys)} if info_keys is not None else {}), **env_kwargs,
     )  # fmt: skip
-    venv = SaferSB3VecEnv(vector_env, info_keys=info_keys)
+    venv = SaferSB3VecEnv(vector_env, info_keys=info_keys, time_limit_terminal=time_limit_terminal)
     if seed is not None:
         venv.seed(seed)
     return venv

@@ -205,6 +205,27 @@ def test_sb3_adapter_equals_dummy_vec_env(env_id):
     assert saw_end
 
 
+def test_sb3_adapter_can_end_episodes_at_the_time_limit_without_a_bootstrap():
+    """With time_limit_terminal the time limit is a plain end (no TimeLimit.truncated), while
+    everything else the adapter returns stays the same; a rate-limit end is terminal either
+    way."""
+    plain, terminal = (
+        make_sb3_vec_env(INERTIA_ENV_ID, 3, seed=5, time_limit_terminal=flag)
+        for flag in (False, True)
+    )
+    assert np.array_equal(plain.reset(), terminal.reset())
+    ends = 0
+    for _ in range(62):  # one 60-step episode, coasting: it ends on the time limit
+        a, b = plain.step(np.zeros(3, dtype=int)), terminal.step(np.zeros(3, dtype=int))
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+        assert np.array_equal(a[2], b[2])
+        for i in np.flatnonzero(a[2]):
+            ends += 1
+            assert a[3][i]["TimeLimit.truncated"] and not b[3][i]["TimeLimit.truncated"]
+            assert np.array_equal(a[3][i]["terminal_observation"], b[3][i]["terminal_observation"])
+    assert ends == 3
+
+
 def test_sb3_adapter_reaches_the_env():
     venv = make_sb3_vec_env(INERTIA_ENV_ID, 4, seed=0, jet_budget=1.5)
     venv.reset()

@@ -2,6 +2,7 @@
 environment (ray[rllib] pins gymnasium; .ci/run builds it); in the main one they skip, and
 only the missing-extra error is checked."""
 
+import dataclasses
 import importlib.util
 import json
 
@@ -49,7 +50,8 @@ def test_rllib_only_options_are_refused_with_sb3_and_resume_with_rllib(capsys):
 def test_the_yaml_means_the_same_to_rllib():
     from agents.rllib_trainer import algorithm_config
 
-    config = load_train_config()
+    # RLlib bootstraps truncated episodes itself: the default's terminal horizon is SB3's only
+    config = dataclasses.replace(load_train_config(), time_limit_terminal=False)
     rllib = algorithm_config(config)
     ppo = config.ppo
     lr = ppo.learning_rate
@@ -83,7 +85,7 @@ def test_the_rllib_module_starts_as_sb3s_policy_does(tmp_path):
     from agents.rllib_trainer import RLlibPolicy, algorithm_config, load_rllib_policy
     from massprops_env.vector_env import SaferVectorEnv
 
-    config = load_train_config()
+    config = dataclasses.replace(load_train_config(), time_limit_terminal=False)
     env = SaferVectorEnv(num_envs=1, **config.env_kwargs)
     spec = algorithm_config(config).rl_module_spec
     spec.observation_space, spec.action_space = (
