@@ -47,7 +47,7 @@ def test_recorded_paths_are_relative_to_the_checkout(tmp_path, monkeypatch):
     assert portable_config_path(CONFIG_DIR / "train" / "default.yaml") == (
         "configs/train/default.yaml"
     )
-    assert load_sweep("seeds").base_path == "configs/train/default.yaml"
+    assert load_sweep("seeds").base_path == "configs/train/small_batch.yaml"
     monkeypatch.chdir(tmp_path)
     assert portable_path(tmp_path / "runs" / "x") == "runs/x"
     assert portable_path("/elsewhere/x") == "/elsewhere/x"
