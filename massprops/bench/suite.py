@@ -396,7 +396,11 @@ def format_report(results: dict[str, Any]) -> str:
             f"MAP fit iterations (flight triple spin-up), converged {d['map']['converged']}",
             str(d["map"]["iterations"]),
         ),
-        ("PPO steps/s (default training config, short run)", _number(r["ppo_steps_per_s"])),
+        (
+            f"PPO steps/s ({(d['ppo'] or {}).get('train_config', 'default')} training config, "
+            "short run)",
+            _number(r["ppo_steps_per_s"]),
+        ),
     ]
     rows = [(label, value, "") for label, value in rows]
     targets = r["targets"]
