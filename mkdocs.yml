@@ -74,6 +74,7 @@ nav:
   - The information limit: information-limit.md
   - Realism: realism.md
   - Results: results.md
+  - Training that converges: training.md
   - Scaling out: scaling.md
   - Performance: performance.md
   - Command line: cli.md
