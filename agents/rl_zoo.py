@@ -39,6 +39,8 @@ def zoo_hyperparams(config: TrainConfig) -> dict[str, Any]:
         entry[name] = getattr(ppo, name)
     if ppo.learning_rate_schedule == "linear":
         entry["learning_rate"] = f"lin_{ppo.learning_rate}"  # rl-zoo3's linear schedule
+    if config.time_limit_terminal:  # rl-zoo3 builds its envs with gym.make
+        entry["env_wrapper"] = "massprops_env.wrappers.TerminalTimeLimit"
     activation = {"tanh": "nn.Tanh", "relu": "nn.ReLU"}[ppo.activation_fn]
     entry["policy_kwargs"] = f"dict(net_arch={list(ppo.net_arch)}, activation_fn={activation})"
     entry["env_kwargs"] = dict(config.env_kwargs)
