@@ -66,10 +66,10 @@ def test_no_module_of_the_env_package_imports_agents_or_the_command_line(name):
 ENV_LIBRARY = {
     "massprops_env", "massprops_env.config", "massprops_env.env", "massprops_env.vector_env",
     "massprops_env.sb3", "massprops_env.policies", "massprops_env.render",
-    "massprops_env.plant_files",
+    "massprops_env.plant_files", "massprops_env.wrappers",
 }  # fmt: skip
-"""The env library's modules outside its core: the env, its config, its adapters, its
-renderer and its plant-file reader (the reproduction, the benches and the command line with
+"""The env library's modules outside its core: the env, its config, its adapters and
+wrappers, its renderer and its plant-file reader (the reproduction, the benches and the command line with
 its helpers live in ``massprops``)."""
 COMMANDS = ("train", "evaluate", "robustness", "sweep", "reproduce", "bench")
 
