@@ -1,4 +1,4 @@
-# The default recipe before configs/sweep/recipe.yaml chose today's (docs/training.md): 16
+# The default recipe before the sweeps of configs/sweep/recipe*.yaml chose the current one (docs/training.md): 16
 # envs x 256 steps per rollout, ten epochs of 1024-sample minibatches at a constant learning
 # rate, gamma 0.995 and an entropy bonus of 0.01. Kept to measure against (its speed in
 # `massprops bench --train-config small_batch`, its drift in the seed study of
