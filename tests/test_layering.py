@@ -69,8 +69,8 @@ ENV_LIBRARY = {
     "massprops_env.plant_files", "massprops_env.wrappers",
 }  # fmt: skip
 """The env library's modules outside its core: the env, its config, its adapters and
-wrappers, its renderer and its plant-file reader (the reproduction, the benches and the command line with
-its helpers live in ``massprops``)."""
+wrappers, its renderer and its plant-file reader (the reproduction, the benches and the
+command line with its helpers live in ``massprops``)."""
 COMMANDS = ("train", "evaluate", "robustness", "sweep", "reproduce", "bench")
 
 
