@@ -361,10 +361,7 @@ def optimize_openloop(
     replicas of `replica_scores`). The env enforces the propellant budget (firings it cannot
     pay are refused), so any timeline is feasible.
 
-    The same arguments give the same plan. Wall time with the defaults on this 2-core
-    machine (with a PPO run on the other core): 76 s for the inertia env, 105 s for the
-    full env. Held-out median eps_I (seeds 100000-100199, inertia env) for seeds 0, 1, 2:
-    0.052, 0.053, 0.050 % (``initial_coast_prob=0.5``: 0.061, 0.048, 0.050 %).
+    The same arguments give the same plan.
 
     Args:
         env_id, env_kwargs: the env (kwargs over the id's registered defaults).
