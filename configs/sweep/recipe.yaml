@@ -6,6 +6,9 @@
 name: recipe
 base: default
 seeds: 3
+overrides:  # the default as it was when this sweep chose it
+  time_limit_terminal: false
+  ppo.gae_lambda: 0.95
 space:
   ppo.gamma: {grid: [0.995, 1.0]}
 max_concurrent: 2

@@ -7,6 +7,7 @@ base: default
 seeds: 3
 overrides:
   time_limit_terminal: true
+  ppo.gae_lambda: 0.95  # the default's lambda when this sweep ran
 space:
   ppo.gamma: {grid: [1.0]}
 max_concurrent: 2

@@ -5,8 +5,9 @@
 # linearly to zero over the run, gamma = 1 with the time limit as the episode's terminal end
 # (time_limit_terminal: the horizon is fixed and the observation carries the time; chosen
 # against gamma 0.995 and a bootstrapped gamma = 1 by configs/sweep/recipe.yaml and
-# recipe_horizon.yaml) and a small entropy bonus. configs/train/small_batch.yaml is the
-# recipe it replaced.
+# recipe_horizon.yaml), GAE's lambda 0.99 (against 0.95, configs/sweep/recipe_lambda.yaml) and
+# a small entropy bonus (against 0 and 0.01, recipe_entropy.yaml).
+# configs/train/small_batch.yaml is the recipe it replaced.
 env_id: MassProps/SaferInertia-v0
 env_kwargs:
   observe_estimator: true
@@ -20,7 +21,7 @@ ppo:
   batch_size: 2048
   n_epochs: 4
   gamma: 1.0
-  gae_lambda: 0.95
+  gae_lambda: 0.99
   clip_range: 0.2
   ent_coef: 0.003
   vf_coef: 0.5
