@@ -8,7 +8,7 @@ MassProps/SaferInertia-v0:
   batch_size: 2048
   n_epochs: 4
   gamma: 1.0
-  gae_lambda: 0.95
+  gae_lambda: 0.99
   clip_range: 0.2
   ent_coef: 0.003
   vf_coef: 0.5
