@@ -141,7 +141,8 @@ class TrainConfig:
             truncation (no value bootstrap at the last observation; see
             `massprops_env.sb3.SaferSB3VecEnv`): the env's horizon is fixed and its
             observation carries the time, so the time limit is part of the task.
-        torch_threads: torch intra-op threads (1: fastest on this 2-core machine).
+        torch_threads: torch intra-op threads (default 1: the update alternates with the env
+            stepping on the same cores; docs/performance.md gives the measurement).
         env_threads: numba threads for stepping the envs (1: they alternate with PPO's update).
         time_limit_minutes: stop training after this much wall time even if fewer than
             ``total_timesteps`` steps were taken (0: no limit); the run is then finished as

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
+from run_folders import require_files
 from stable_baselines3 import PPO
 
 from massprops_env.vector_env import SaferVectorEnv
@@ -52,9 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--best", action="store_true", help="best_model.zip, not final_model.zip")
     args = parser.parse_args(argv)
     model_name = "best_model.zip" if args.best else "final_model.zip"
-    for run in args.runs:
-        if not (run / model_name).exists() or not (run / "config.yaml").exists():
-            parser.error(f"{str(run)!r}: no {model_name} and config.yaml (not a run folder?)")
+    require_files(parser, args.runs, model_name, "config.yaml")
     torch.set_num_threads(1)
     for run in args.runs:
         row = policy_entropy(run, model_name)

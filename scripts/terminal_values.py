@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
+from run_folders import require_files
 from stable_baselines3 import PPO
 
 from agents.rollout import ScriptedPolicy
@@ -68,9 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", type=Path, help="run folders with final_model.zip")
     args = parser.parse_args(argv)
-    for run in args.runs:
-        if not (run / "final_model.zip").exists() or not (run / "config.yaml").exists():
-            parser.error(f"{str(run)!r}: no final_model.zip and config.yaml (not a run folder?)")
+    require_files(parser, args.runs, "final_model.zip", "config.yaml")
     torch.set_num_threads(1)
     for run in args.runs:
         row = terminal_values(run)

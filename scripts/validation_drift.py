@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from run_folders import require_files
 
 SCORED = {None: "eps(I)", "lse": "eps(I)", "information": "Cramér-Rao bound",
           "posterior": "posterior bound"}
@@ -42,9 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", type=Path, help="run folders with evaluations.npz")
     args = parser.parse_args(argv)
-    for run in args.runs:
-        if not (run / "evaluations.npz").exists() or not (run / "config.yaml").exists():
-            parser.error(f"{str(run)!r}: no evaluations.npz and config.yaml (not a run folder?)")
+    require_files(parser, args.runs, "evaluations.npz", "config.yaml")
     for run in args.runs:
         row = drift(run)
         print(f"{run}: {row['validations']} validations of the median {row['scored']}: best "
