@@ -61,10 +61,10 @@ from agents.openloop import (  # noqa: F401 (the open loop's public names, also 
 )
 from agents.oracle import ORACLE_NAMES, make_oracle
 from massprops_env.config import EnvConfig, error_preset
-from massprops_env.core.dynamics import propagate
-from massprops_env.core.estimator import EstimatorBatch
-from massprops_env.core.jet_select import command_to_multidiscrete
-from massprops_env.core.safer import COMMAND_NAMES, moment_about_com
+from massprops_env.core.estimation.lse import EstimatorBatch
+from massprops_env.core.physics.dynamics import propagate
+from massprops_env.core.physics.jet_select import command_to_multidiscrete
+from massprops_env.core.physics.safer import COMMAND_NAMES, moment_about_com
 from massprops_env.vector_env import SaferVectorEnv
 
 # ----------------------------------------------------------------------------------------------
@@ -249,7 +249,7 @@ class GreedyPolicy:
         self.planning_time_s = 0.0
 
     def _reset_posterior(self, env: SaferVectorEnv) -> None:
-        from massprops_env.core.posterior_planning import make_twins
+        from massprops_env.core.engine.planning import make_twins
 
         config = env.config
         preset = planning_priors(config, self.priors)
@@ -310,9 +310,13 @@ class GreedyPolicy:
         inertia_inv = np.broadcast_to(self._inertia_inv, (b, 3, 3))
         moments = np.repeat(m_dynamics.reshape(b, 1, 3), k, axis=1)
         rates = propagate(
-            np.repeat(w_start, c, axis=0), inertia, moments, self._dt, config.n_substeps,
+            np.repeat(w_start, c, axis=0),
+            inertia,
+            moments,
+            self._dt,
+            config.n_substeps,
             inertia_inv,
-        )  # fmt: skip
+        )
         est = self._planning_estimator(b, self._dt, source, c)
         est.update(
             rates,
@@ -329,9 +333,13 @@ class GreedyPolicy:
                 coast_dt = self._stride * self._dt
                 substeps = max(1, int(np.ceil(coast_dt / COAST_RK4_STEP - 1e-9)))
                 coast = propagate(
-                    rates[:, -1], inertia, np.zeros((b, horizon, 3)), coast_dt, substeps,
+                    rates[:, -1],
+                    inertia,
+                    np.zeros((b, horizon, 3)),
+                    coast_dt,
+                    substeps,
                     inertia_inv,
-                )  # fmt: skip
+                )
                 window = np.arange(horizon)[None, :] < np.repeat(n_coast, c)[:, None]
                 tail = self._planning_estimator(b, coast_dt, est, 1, r_aug=False)
                 zeros = np.zeros((b, horizon, 3))
@@ -355,7 +363,7 @@ class GreedyPolicy:
         nominal norms (D) with the gyro's noise s: for "trace", minus the mean over groups of
         log trace A^-1, whose square root is the relative Cramér–Rao bound.
         """
-        from massprops_env.core.information import sensitivity_rollout
+        from massprops_env.core.information.bounds import sensitivity_rollout
 
         engine = env.engine
         config = env.config
@@ -386,9 +394,18 @@ class GreedyPolicy:
             substeps = max(1, int(np.ceil(coast_dt / COAST_RK4_STEP - 1e-9)))
             zeros = np.zeros((b, horizon, 3))
             coast_peak = sensitivity_rollout(
-                w, momentum, inertia, inertia_inv, zeros, zeros, coast_dt, substeps, n_com,
-                float(self._stride), info,
-            )  # fmt: skip
+                w,
+                momentum,
+                inertia,
+                inertia_inv,
+                zeros,
+                zeros,
+                coast_dt,
+                substeps,
+                n_com,
+                float(self._stride),
+                info,
+            )
             peak = np.maximum(peak, coast_peak)
         scale = engine.theta_scale
         relative = info * scale[None, :, None] * scale[None, None, :] / self._spec.noise_sd**2
@@ -408,20 +425,25 @@ class GreedyPolicy:
 
     def _advance_twin(self, env) -> None:
         """Move the fisher planner's twins over the interval just fired."""
-        from massprops_env.core.information import sensitivity_rollout
+        from massprops_env.core.information.bounds import sensitivity_rollout
 
         if self._last_fired is None:
             return
         moment, force = self._last_fired
         n, k = env.num_envs, env.engine.samples_per_step
         sensitivity_rollout(
-            self._twin_w, self._twin_momentum,
+            self._twin_w,
+            self._twin_momentum,
             np.ascontiguousarray(np.broadcast_to(self._inertia, (n, 3, 3))),
             np.ascontiguousarray(np.broadcast_to(self._inertia_inv, (n, 3, 3))),
-            np.repeat(moment[:, None], k, axis=1), np.repeat(force[:, None], k, axis=1),
-            self._dt, env.config.n_substeps, 3 if self._spec.estimate_com else 0, 1.0,
+            np.repeat(moment[:, None], k, axis=1),
+            np.repeat(force[:, None], k, axis=1),
+            self._dt,
+            env.config.n_substeps,
+            3 if self._spec.estimate_com else 0,
+            1.0,
             self._twin_info,
-        )  # fmt: skip
+        )
 
     def _posterior_scores_of(self, env, after) -> tuple[np.ndarray, np.ndarray]:
         """Scores and predicted peak |w| (N, C) of each command by the posterior bound.
@@ -436,7 +458,7 @@ class GreedyPolicy:
         reward's figure. ``prior_sd`` is the relative SD of a weak prior on the mass
         properties that keeps the bound finite before the data determine them.
         """
-        from massprops_env.core.posterior_planning import (
+        from massprops_env.core.engine.planning import (
             advance_twins,
             repeat_twins,
             twin_figures,
@@ -455,9 +477,14 @@ class GreedyPolicy:
                 coast_dt = self._stride * self._dt
                 substeps = max(1, int(np.ceil(coast_dt / COAST_RK4_STEP - 1e-9)))
                 coast_peak = advance_twins(
-                    copies, model, np.full(n * c, -1), np.repeat(n_coast, c), coast_dt,
-                    substeps, weight=float(self._stride),
-                )  # fmt: skip
+                    copies,
+                    model,
+                    np.full(n * c, -1),
+                    np.repeat(n_coast, c),
+                    coast_dt,
+                    substeps,
+                    weight=float(self._stride),
+                )
                 peak = np.maximum(peak, coast_peak)
         figures = twin_figures(copies, model)[:, self._figure_columns]
         score = -np.log10(np.maximum(figures, 1e-300)).mean(axis=1)
@@ -493,9 +520,13 @@ class GreedyPolicy:
                 if not possible.any():
                     break
                 rates = propagate(
-                    w, np.broadcast_to(self._inertia, (n, 3, 3)), np.zeros((n, k, 3)),
-                    self._dt, config.n_substeps, np.broadcast_to(self._inertia_inv, (n, 3, 3)),
-                )  # fmt: skip
+                    w,
+                    np.broadcast_to(self._inertia, (n, 3, 3)),
+                    np.zeros((n, k, 3)),
+                    self._dt,
+                    config.n_substeps,
+                    np.broadcast_to(self._inertia_inv, (n, 3, 3)),
+                )
                 waited.update(rates, np.zeros((n, k, 3)), np.zeros((n, k, 3)))
                 w = rates[:, -1].copy()
                 pre_peak = np.maximum(pre_peak, np.linalg.norm(rates, axis=-1).max(axis=1))
@@ -537,7 +568,7 @@ class GreedyPolicy:
 
     def _advance_posterior_twins(self, env) -> None:
         """Move the posterior planner's twins over the interval just fired."""
-        from massprops_env.core.posterior_planning import advance_twins
+        from massprops_env.core.engine.planning import advance_twins
 
         if self._last_set is None:
             return
@@ -553,9 +584,14 @@ class GreedyPolicy:
 # ----------------------------------------------------------------------------------------------
 
 BASELINES = (
-    "greedy", "openloop", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior",
+    "greedy",
+    "openloop",
+    "oed",
+    "greedy_crlb",
+    "oed_posterior",
+    "greedy_posterior",
     *ORACLE_NAMES.values(),
-)  # fmt: skip
+)
 PLAN_NAMES = {"lse": "openloop", "crlb": "oed", "posterior": "oed_posterior"}
 """The baseline a loaded plan is named after, by its objective."""
 

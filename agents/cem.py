@@ -133,8 +133,9 @@ def cem_search(
     probs = np.array(probs, dtype=np.float64)
     n_problems, steps, dims, choices = probs.shape
     if len(rngs) != n_problems:
-        raise ValueError(f"cem_search needs one generator per problem ({n_problems}), "
-                         f"got {len(rngs)}")  # fmt: skip
+        raise ValueError(
+            f"cem_search needs one generator per problem ({n_problems}), got {len(rngs)}"
+        )
     settings.check_choices(choices)
     if warm is None:
         best_actions = np.zeros((n_problems, 0, steps, dims), dtype=np.int64)

@@ -59,8 +59,10 @@ class PPOParams:
         _require(self.learning_rate > 0, "learning_rate", self.learning_rate, "must be positive")
         _require(
             self.learning_rate_schedule in SCHEDULES,
-            "learning_rate_schedule", self.learning_rate_schedule, f"must be one of {SCHEDULES}",
-        )  # fmt: skip
+            "learning_rate_schedule",
+            self.learning_rate_schedule,
+            f"must be one of {SCHEDULES}",
+        )
         _require(self.clip_range > 0, "clip_range", self.clip_range, "must be positive")
         _require(self.target_kl >= 0, "target_kl", self.target_kl, "must be >= 0 (0: none)")
         arch = self.net_arch
@@ -169,8 +171,10 @@ class TrainConfig:
         _require(self.n_envs >= 1, "n_envs", self.n_envs, "must be at least 1")
         _require(
             self.env_seeding in ENV_SEEDINGS,
-            "env_seeding", self.env_seeding, f"must be one of {ENV_SEEDINGS}",
-        )  # fmt: skip
+            "env_seeding",
+            self.env_seeding,
+            f"must be one of {ENV_SEEDINGS}",
+        )
         _require(
             self.total_timesteps >= 1, "total_timesteps", self.total_timesteps, "must be positive"
         )
@@ -178,8 +182,10 @@ class TrainConfig:
         _require(self.env_threads >= 1, "env_threads", self.env_threads, "must be at least 1")
         _require(
             self.time_limit_minutes >= 0,
-            "time_limit_minutes", self.time_limit_minutes, "must be non-negative (0: none)",
-        )  # fmt: skip
+            "time_limit_minutes",
+            self.time_limit_minutes,
+            "must be non-negative (0: none)",
+        )
 
     def as_dict(self) -> dict[str, Any]:
         """YAML-friendly form (what the run folder freezes)."""

@@ -1,33 +1,34 @@
 """Every estimator on the same recorded episodes: what `massprops evaluate --estimators` runs.
 
 An evaluation rollout with ``record_episode=True`` hands over each episode's gyro samples and
-commands (`massprops_env.core.episodes.EpisodeRecording`); here they are estimated afresh by
+commands (`massprops_env.core.engine.episodes.EpisodeRecording`); here they are estimated afresh by
 each named estimator from the core, so every estimator sees exactly the data the policy
 produced:
 
 - ``lse``: the paper's least squares (the env's own estimator; same numbers as the env's);
 - ``bias_compensated``: the errors-in-variables-corrected LSE with the gyro's noise SD
   (untrusted estimates fall back to the plain LSE, as in the env);
-- ``ml``: the output-error maximum-likelihood estimate (`massprops_env.core.ml.estimate`);
+- ``ml``: the output-error maximum-likelihood estimate
+  (`massprops_env.core.estimation.ml.estimate`);
 
-and, for a true plant with errors the nominal model lacks (`massprops_env.core.errors`):
+and, for a true plant with errors the nominal model lacks (`massprops_env.core.world.errors`):
 
 - ``lse_bias``, ``bias_compensated_bias``: the same with a constant gyro bias estimated
-  jointly (`massprops_env.core.augmented.estimate_with_bias`);
+  jointly (`massprops_env.core.estimation.augmented.estimate_with_bias`);
 - ``ml_bias``: the ML estimate with a constant gyro bias and a constant disturbance torque
   as parameters too;
 - ``lse_commands``: inertia, gyro bias and every fired command's moment at once
-  (`massprops_env.core.augmented.estimate_command_moments`; inertia-only): I's scale is
+  (`massprops_env.core.estimation.augmented.estimate_command_moments`; inertia-only): I's scale is
   then the nominal thrust's assumption, but its shape and each command's I^-1 m are
   measured;
 - ``map``: the maximum a posteriori estimate with the calibration parameters (each fired
   jet's thrust scale and misalignment, the gyro matrix, the bias, a constant torque) under
-  Gaussian priors (`massprops_env.core.map`): by default the priors of the world the episodes
-  were flown in (``world``, its error bounds), or any ``priors`` (a preset name such as
-  ``flight``, or a `massprops_env.core.calibration.Priors`), so that a flight computer can
+  Gaussian priors (`massprops_env.core.estimation.map`): by default the priors of the world
+  the episodes were flown in (``world``, its error bounds), or any ``priors`` (a preset name such as
+  ``flight``, or a `massprops_env.core.world.calibration.Priors`), so that a flight computer can
   assume its hardware specification in any world. The jets each interval fired are
   recovered from its nominal commands. Beside its eps it reports each episode's posterior
-  bounds at the true plant (`massprops_env.core.information.posterior`: posterior_I,
+  bounds at the true plant (`massprops_env.core.information.bounds.posterior`: posterior_I,
   posterior_shape, posterior_R, posterior_Iinv_m) under those priors, and whether its
   residuals are white.
 
@@ -53,8 +54,13 @@ import numpy as np
 BASE_ESTIMATORS = ("lse", "bias_compensated", "ml")
 """The estimators of the idealised world (no jet, gyro or environment errors)."""
 ESTIMATORS = (
-    *BASE_ESTIMATORS, "lse_bias", "bias_compensated_bias", "ml_bias", "lse_commands", "map",
-)  # fmt: skip
+    *BASE_ESTIMATORS,
+    "lse_bias",
+    "bias_compensated_bias",
+    "ml_bias",
+    "lse_commands",
+    "map",
+)
 CALIBRATED_ESTIMATORS = ("map",)
 """The estimators that take priors on the calibration (and report posterior bounds)."""
 
@@ -101,12 +107,12 @@ class EstimatorEpisodes:
 
 
 def resolve_priors(priors):
-    """The `massprops_env.core.calibration.Priors` that ``priors`` names: a preset name
+    """The `massprops_env.core.world.calibration.Priors` that ``priors`` names: a preset name
     (``configs/env/<name>.yaml``'s error bounds, e.g. "flight"), an
-    `massprops_env.core.errors.ErrorSources` (a world's bounds) or a `Priors` itself.
+    `massprops_env.core.world.errors.ErrorSources` (a world's bounds) or a `Priors` itself.
     ValueError naming an unknown preset or anything else."""
-    from massprops_env.core.calibration import Priors
-    from massprops_env.core.errors import ErrorSources
+    from massprops_env.core.world.calibration import Priors
+    from massprops_env.core.world.errors import ErrorSources
 
     if isinstance(priors, Priors):
         return priors
@@ -125,7 +131,7 @@ def _world_priors(recordings: Sequence, priors, world):
     """The priors of a calibrated estimator: ``priors`` if given, else the world's
     (``world``: its ErrorSources), else, for episodes flown without any error, none at all
     (the clean world's); ValueError where neither says what the errors may be."""
-    from massprops_env.core.calibration import Priors
+    from massprops_env.core.world.calibration import Priors
 
     if priors is not None:
         return resolve_priors(priors)
@@ -152,8 +158,8 @@ def estimate_episodes(
         world: the bounds of the errors the episodes were flown with (an ErrorSources), for
             the default priors; not needed for episodes flown without errors.
     """
-    from massprops_env.core.augmented import command_groups, shape_error
-    from massprops_env.core.episodes import stack_recordings
+    from massprops_env.core.engine.episodes import stack_recordings
+    from massprops_env.core.estimation.augmented import command_groups, shape_error
 
     n = len(recordings)
     if n == 0:
@@ -216,9 +222,13 @@ def estimate_episodes(
             if not estimate_com:
                 extra["posterior_R"] = None
         results[name] = EstimatorEpisodes(
-            eps_i, eps_r, out[name]["ok"], shape_error(theta, truth), out[name]["accel"],
+            eps_i,
+            eps_r,
+            out[name]["ok"],
+            shape_error(theta, truth),
+            out[name]["accel"],
             **extra,
-        )  # fmt: skip
+        )
     return results
 
 
@@ -231,17 +241,23 @@ def _estimate_map(recordings: Sequence, data, estimate_com: bool, groups, priors
     posterior bounds at the true plant and whether its residuals are white). Without a net
     jet force the c.m. has no information: the LSE's answer there, not converged, and an
     infinite bound."""
-    from massprops_env.core import map as map_estimator
-    from massprops_env.core.calibration import JetFiring, calibration_values
-    from massprops_env.core.information import GyroData, bound_targets, posterior
-    from massprops_env.core.safer import SaferModel
+    from massprops_env.core.estimation import map as map_estimator
+    from massprops_env.core.information.bounds import GyroData, bound_targets, posterior
+    from massprops_env.core.physics.safer import SaferModel
+    from massprops_env.core.world.calibration import JetFiring, calibration_values
 
     model = SaferModel()
     jets = JetFiring.from_commands(model, data.moment_origin, data.force)
     data = GyroData(
-        data.measured, data.moment_origin, data.force, data.com, data.dt, data.noise_sd,
-        data.n_substeps, jets,
-    )  # fmt: skip
+        data.measured,
+        data.moment_origin,
+        data.force,
+        data.com,
+        data.dt,
+        data.noise_sd,
+        data.n_substeps,
+        jets,
+    )
     k = 9 if estimate_com else 6
     theta = np.zeros((data.batch, k))
     converged = np.zeros(data.batch, dtype=bool)
@@ -257,11 +273,12 @@ def _estimate_map(recordings: Sequence, data, estimate_com: bool, groups, priors
         extra["white"][fit] = result.white
         truth = np.array(
             [
-                result.model.theta_of(recordings[i].true_theta, calibration_values(
-                    recordings[i].errors, model))
+                result.model.theta_of(
+                    recordings[i].true_theta, calibration_values(recordings[i].errors, model)
+                )
                 for i in fit
             ]
-        )  # fmt: skip
+        )
         bounds = posterior(result.model, subset, truth, priors)
         for field in POSTERIOR_FIELDS:
             value = getattr(bounds, field)
@@ -292,7 +309,7 @@ def _aligned_moments(targets, commands, b: int, groups) -> np.ndarray:
 def _true_moments(recordings: Sequence, groups) -> np.ndarray:
     """Each command group's true moment about the true c.m., M - R x F of the true jets
     (B, C, 3) N m (0 for padding)."""
-    from massprops_env.core.safer import moment_about_com
+    from massprops_env.core.physics.safer import moment_about_com
 
     moments = np.zeros(groups.moment_origin.shape)
     for b, r in enumerate(recordings):
@@ -311,9 +328,9 @@ def _acceleration_errors(theta, moments, groups, com, true_inertia, true_moments
     """eps(I^-1 m) per body (`core.augmented.acceleration_error`), percent: the estimate's
     inertia with its own moments about the c.m. (``moments``) or the nominal ones about its
     c.m.; NaN where nothing fired, 100 % for a singular estimate."""
-    from massprops_env.core.augmented import acceleration_error
-    from massprops_env.core.params import theta_to_inertia
-    from massprops_env.core.safer import moment_about_com
+    from massprops_env.core.estimation.augmented import acceleration_error
+    from massprops_env.core.physics.params import theta_to_inertia
+    from massprops_env.core.physics.safer import moment_about_com
 
     inertia = theta_to_inertia(theta[:, :6])
     if moments is None:
@@ -326,14 +343,17 @@ def _acceleration_errors(theta, moments, groups, com, true_inertia, true_moments
     scored = np.flatnonzero(fired & ~singular)
     if scored.size:
         out[scored] = acceleration_error(
-            inertia[scored], moments[scored], true_inertia[scored], true_moments[scored],
+            inertia[scored],
+            moments[scored],
+            true_inertia[scored],
+            true_moments[scored],
             groups.valid[scored],
-        )  # fmt: skip
+        )
     return out
 
 
 def _relative_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    from massprops_env.core.estimator import relative_error
+    from massprops_env.core.estimation.lse import relative_error
 
     return relative_error(estimate, truth)
 
@@ -342,14 +362,14 @@ def _estimate(name: str, data, estimate_com: bool, groups=None):
     """(theta (B, 6 or 9), converged (B,), the command groups' moments about the c.m.
     (B, C, 3) if the estimator estimates them, else None) of one estimator on one batch of
     equal length."""
-    from massprops_env.core.augmented import (
+    from massprops_env.core.estimation.augmented import (
         command_groups,
         estimate_command_moments,
         estimate_with_bias,
     )
-    from massprops_env.core.estimator import EstimatorSpec, estimate_batch
-    from massprops_env.core.information import OutputErrorModel
-    from massprops_env.core.ml import estimate as ml_estimate
+    from massprops_env.core.estimation.lse import EstimatorSpec, estimate_batch
+    from massprops_env.core.estimation.ml import estimate as ml_estimate
+    from massprops_env.core.information.bounds import OutputErrorModel
 
     if name in ("lse_bias", "bias_compensated_bias"):
         result = estimate_with_bias(data, estimate_com, compensate=name != "lse_bias")
@@ -437,10 +457,14 @@ def summarize(
 
 
 POSTERIOR_KEYS = (
-    "posterior_I_median", "posterior_shape_median", "posterior_R_median",
-    "eps_I_over_posterior_rms", "eps_shape_over_posterior_rms", "eps_R_over_posterior_rms",
+    "posterior_I_median",
+    "posterior_shape_median",
+    "posterior_R_median",
+    "eps_I_over_posterior_rms",
+    "eps_shape_over_posterior_rms",
+    "eps_R_over_posterior_rms",
     "white_fraction",
-)  # fmt: skip
+)
 """What `summarize` adds for an estimator with priors."""
 
 

@@ -60,18 +60,33 @@ SIMPLE = ("random", "coast")
 ORACLES = ("oracle", "oracle_crlb", "oracle_posterior")
 """`agents.oracle.ORACLE_NAMES`' values, named here without importing the compiled core."""
 PLANNERS = (
-    "openloop", "greedy", "oed", "greedy_crlb", "oed_posterior", "greedy_posterior", *ORACLES,
-)  # fmt: skip
+    "openloop",
+    "greedy",
+    "oed",
+    "greedy_crlb",
+    "oed_posterior",
+    "greedy_posterior",
+    *ORACLES,
+)
 """`agents.baselines.BASELINES`, named here without importing the compiled core."""
 KNOWN_NAMES = SCRIPTED + SIMPLE + PLANNERS
 REFERENCE = "triple"
 ORACLE = "oracle"
 """The oracle the eps(I) tables divide by: the LSE oracle (`agents.oracle`)."""
 RESULT_KEYS = (
-    "eps_I_median", "eps_I_mean", "eps_I_p10", "eps_I_p90", "eps_R_median", "cond_median",
-    "jet_seconds_mean", "peak_rate_deg_s", "rate_violations", "shielded_actions",
-    "ratio_to_triple", "ratio_to_oracle",
-)  # fmt: skip
+    "eps_I_median",
+    "eps_I_mean",
+    "eps_I_p10",
+    "eps_I_p90",
+    "eps_R_median",
+    "cond_median",
+    "jet_seconds_mean",
+    "peak_rate_deg_s",
+    "rate_violations",
+    "shielded_actions",
+    "ratio_to_triple",
+    "ratio_to_oracle",
+)
 
 
 def parse_policy_list(text: str) -> list[str]:
@@ -337,9 +352,13 @@ NEUTRAL_FIELDS = ("reward_mode", "track_information", "record_episode")
 """Env kwargs that change neither the plants, the dynamics nor what a policy observes: a
 policy trained with other values is evaluated on the same episodes."""
 PLANT_FIELDS = (
-    "plant", "population_spread", "moment_spread", "axis_tilt_deg", "com_offset_m",
+    "plant",
+    "population_spread",
+    "moment_spread",
+    "axis_tilt_deg",
+    "com_offset_m",
     "rate_shield",
-)  # fmt: skip
+)
 """Env kwargs that choose the plants and the rate shield but not what a policy observes: a
 policy may be flown on other plants than it was trained on, shielded or not (``--plants``,
 ``--rate-shield``)."""
@@ -422,9 +441,7 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
             "optimized on its true plant)"
         )
     if shield:
-        footer += (
-            "; rate shield on: 'shielded' counts the actions it flew as coasts (all episodes)"
-        )
+        footer += "; rate shield on: 'shielded' counts the actions it flew as coasts (all episodes)"
     table = _render(headers, rows, markdown, None if markdown else footer)
     if "estimators" in next(iter(summary["policies"].values())):
         table += "\n\n" + format_information_table(summary, markdown)
@@ -549,9 +566,15 @@ def _episode_arrays(results: dict[str, PolicyResult]) -> dict[str, np.ndarray]:
 
 
 ESTIMATOR_KEYS = (
-    "eps_I_median", "eps_I_rms", "eps_I_p90", "eps_R_median", "eps_R_rms",
-    "eps_I_over_crlb_rms", "eps_R_over_crlb_rms", "converged_fraction",
-)  # fmt: skip
+    "eps_I_median",
+    "eps_I_rms",
+    "eps_I_p90",
+    "eps_R_median",
+    "eps_R_rms",
+    "eps_I_over_crlb_rms",
+    "eps_R_over_crlb_rms",
+    "converged_fraction",
+)
 
 
 def write_efficiency_plot(results: dict[str, PolicyResult], out_dir: Path) -> None:
@@ -572,9 +595,14 @@ def write_efficiency_plot(results: dict[str, PolicyResult], out_dir: Path) -> No
     low = 0.5 * min(bounds.min(), max(errors.min(), 1e-6))
     high = 2.0 * max(bounds.max(), errors.max())
     fig, axes = plt.subplots(
-        1, len(estimators), figsize=(4.2 * len(estimators), 4.4), dpi=100, squeeze=False,
-        sharex=True, sharey=True,
-    )  # fmt: skip
+        1,
+        len(estimators),
+        figsize=(4.2 * len(estimators), 4.4),
+        dpi=100,
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+    )
     for ax, est in zip(axes[0], estimators, strict=True):
         for color, (name, r) in enumerate(shown.items()):
             bound = r.results.crlb_I
@@ -582,9 +610,15 @@ def write_efficiency_plot(results: dict[str, PolicyResult], out_dir: Path) -> No
             eps = np.maximum(r.estimates[est].eps_I[ok], low)
             ax.scatter(bound[ok], eps, s=5, color=f"C{color % 10}", alpha=0.35, linewidths=0)
             ax.scatter(
-                np.median(bound[ok]), np.median(eps), s=40, color=f"C{color % 10}",
-                edgecolors="black", linewidths=0.6, label=name, zorder=3,
-            )  # fmt: skip
+                np.median(bound[ok]),
+                np.median(eps),
+                s=40,
+                color=f"C{color % 10}",
+                edgecolors="black",
+                linewidths=0.6,
+                label=name,
+                zorder=3,
+            )
         ax.plot([low, high], [low, high], "k-", lw=0.8)
         ax.plot([low, high], [0.73 * low, 0.73 * high], "k:", lw=0.8)
         ax.set(xscale="log", yscale="log", xlim=(low, high), ylim=(low, high))
@@ -683,17 +717,30 @@ def write_plots(results: dict[str, PolicyResult], out_dir: Path, config: EnvConf
 
 
 def evaluate_and_report(
-    specs: list[str], env_id: str, env_kwargs: dict[str, Any], seeds: tuple[int, int],
-    out_dir: Path | None = None, processes: int = 1, estimators: tuple[str, ...] = (),
-    ray_address: str | None = None, progress: Callable[[int, int, str], None] | None = None,
+    specs: list[str],
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    seeds: tuple[int, int],
+    out_dir: Path | None = None,
+    processes: int = 1,
+    estimators: tuple[str, ...] = (),
+    ray_address: str | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
     priors: str | None = None,
-) -> dict[str, Any]:  # fmt: skip
+) -> dict[str, Any]:
     """Evaluate (`evaluate_policies`) and write the outputs into ``out_dir`` if given
     (`write_outputs`); returns the summary (`summarize`; `format_table` renders it)."""
     results = evaluate_policies(
-        specs, env_id, env_kwargs, seeds, processes, estimators, ray_address, progress,
+        specs,
+        env_id,
+        env_kwargs,
+        seeds,
+        processes,
+        estimators,
+        ray_address,
+        progress,
         priors=priors,
-    )  # fmt: skip
+    )
     summary = summarize(results, env_id, seeds)
     if out_dir is not None:
         write_outputs(summary, results, Path(out_dir), EnvConfig(**_tupled(env_kwargs)))

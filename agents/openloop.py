@@ -28,7 +28,7 @@ import numpy as np
 
 from agents.cem import CemSettings, cem_search, coast_probs
 from massprops_env.config import ENV_DEFAULTS, EnvConfig
-from massprops_env.core.safer import COMMAND_NAMES
+from massprops_env.core.physics.safer import COMMAND_NAMES
 from massprops_env.policies import ELAPSED_INDEX
 from massprops_env.vector_env import SaferVectorEnv
 
@@ -101,9 +101,15 @@ def _posterior_scores(env_config: EnvConfig, final: dict, violated) -> np.ndarra
 
 
 def evaluate_sequences(
-    env: SaferVectorEnv, seeds, actions: np.ndarray, rate_margin: float = 1.0, objective="lse",
-    shielded: np.ndarray | None = None, *, plants: list | None = None,
-) -> np.ndarray:  # fmt: skip
+    env: SaferVectorEnv,
+    seeds,
+    actions: np.ndarray,
+    rate_margin: float = 1.0,
+    objective="lse",
+    shielded: np.ndarray | None = None,
+    *,
+    plants: list | None = None,
+) -> np.ndarray:
     """Replay open-loop ``actions`` (N, T) or (N, T, 6) in ``env`` reset with ``seeds`` (N)
     (and, if given, ``plants``: the reset option ``plant``, one `MassProperties` per env).
 
@@ -122,9 +128,7 @@ def evaluate_sequences(
     n, steps = env.num_envs, env.config.max_episode_steps
     if actions.shape[:2] != (n, steps):
         raise ValueError(f"actions must start with shape {(n, steps)}, got {actions.shape}")
-    env.reset(
-        seed=[int(s) for s in seeds], options=None if plants is None else {"plant": plants}
-    )
+    env.reset(seed=[int(s) for s in seeds], options=None if plants is None else {"plant": plants})
     done = np.zeros(n, dtype=bool)
     eps_i, eps_r, violated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
     figures = {key: np.zeros(n) for key in keys}
@@ -163,9 +167,13 @@ def evaluate_sequences(
 
 
 def replica_scores(
-    env: SaferVectorEnv, timelines: np.ndarray, seeds: np.ndarray, rate_margin: float,
-    objective: str, plants: list | None = None,
-) -> tuple[np.ndarray, np.ndarray | None]:  # fmt: skip
+    env: SaferVectorEnv,
+    timelines: np.ndarray,
+    seeds: np.ndarray,
+    rate_margin: float,
+    objective: str,
+    plants: list | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Fly timelines (P, M, T, D) on R episodes each and score them (`agents.cem.ScoreFunction`).
 
     Problem p's timelines fly the episodes of reset seeds ``seeds[p]`` ((P, R) ints; with
@@ -276,8 +284,8 @@ class OpenLoopPlan:
     @property
     def jet_seconds(self) -> float:
         """Propellant the timeline asks for (the env refuses what exceeds its budget)."""
-        from massprops_env.core.jet_select import build_action_table
-        from massprops_env.core.safer import SaferModel
+        from massprops_env.core.physics.jet_select import build_action_table
+        from massprops_env.core.physics.safer import SaferModel
 
         config = self.config
         table = build_action_table(config.action_mode, SaferModel())
@@ -418,17 +426,27 @@ def optimize_openloop(
 
     probs = coast_probs(config.max_episode_steps, dims, choices, initial_coast_prob)
     found = cem_search(
-        score, probs[None], cem, [np.random.default_rng(seed)],
+        score,
+        probs[None],
+        cem,
+        [np.random.default_rng(seed)],
         on_generation=report if verbose else None,
-    )  # fmt: skip
+    )
     best = found.actions[0, 0]
     actions = best[:, 0] if config.action_mode == "discrete" else best
     settings = {
-        "n_plants": n_plants, "population": population, "generations": generations,
-        "elite": elite, "smoothing": smoothing, "min_prob": min_prob,
-        "initial_coast_prob": initial_coast_prob, "rate_margin": rate_margin, "seed": seed,
-        "plant_seed_base": plant_seed_base, "objective": objective,
-    }  # fmt: skip
+        "n_plants": n_plants,
+        "population": population,
+        "generations": generations,
+        "elite": elite,
+        "smoothing": smoothing,
+        "min_prob": min_prob,
+        "initial_coast_prob": initial_coast_prob,
+        "rate_margin": rate_margin,
+        "seed": seed,
+        "plant_seed_base": plant_seed_base,
+        "objective": objective,
+    }
     if objective == "posterior":
         settings["priors"] = tracking.get("priors")
     return OpenLoopPlan(

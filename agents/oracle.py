@@ -62,7 +62,7 @@ from agents.openloop import (
     resolve_env_kwargs,
 )
 from massprops_env.config import ERROR_FIELDS, EnvConfig
-from massprops_env.core.params import MassProperties
+from massprops_env.core.physics.params import MassProperties
 from massprops_env.vector_env import SaferVectorEnv
 
 ORACLE_SEED_BASE = 3_000_000
@@ -80,9 +80,16 @@ same in every episode): with any of them on, the oracle could not fly the evalua
 plant."""
 
 EPISODE_NEUTRAL = (
-    "reward_mode", "cond_weight", "error_weight", "propellant_cost", "rate_limit_penalty",
-    "track_information", "priors", "record_episode", "observe_estimator",
-)  # fmt: skip
+    "reward_mode",
+    "cond_weight",
+    "error_weight",
+    "propellant_cost",
+    "rate_limit_penalty",
+    "track_information",
+    "priors",
+    "record_episode",
+    "observe_estimator",
+)
 """Env kwargs that change neither the episodes nor their scores: an env may differ from the
 oracle's in these."""
 
@@ -125,8 +132,10 @@ class OracleSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"{name}={value!r}: must be a positive integer")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or (
-            self.seed < 0
+        if (
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, (int, np.integer))
+            or (self.seed < 0)
         ):
             raise ValueError(f"seed={self.seed!r}: must be a non-negative integer")
         if not 0.0 < self.warm_prob < 1.0:
@@ -197,11 +206,18 @@ class OraclePolicy:
     """
 
     def __init__(
-        self, env_id: str, env_kwargs: dict[str, Any] | None = None, *, objective: str = "lse",
-        settings: OracleSettings | None = None, plan: OpenLoopPlan | None = None,
-        plan_options: dict[str, Any] | None = None, priors: str | None = None,
-        verbose: bool = False, name: str | None = None,
-    ):  # fmt: skip
+        self,
+        env_id: str,
+        env_kwargs: dict[str, Any] | None = None,
+        *,
+        objective: str = "lse",
+        settings: OracleSettings | None = None,
+        plan: OpenLoopPlan | None = None,
+        plan_options: dict[str, Any] | None = None,
+        priors: str | None = None,
+        verbose: bool = False,
+        name: str | None = None,
+    ):
         self.kwargs = resolve_env_kwargs(env_id, env_kwargs)
         self._tracking = objective_env_kwargs(self.kwargs, objective, priors)
         self.settings = ORACLE_DEFAULTS[objective] if settings is None else settings
@@ -212,8 +228,10 @@ class OraclePolicy:
         self.name = name or ORACLE_NAMES[objective]
         self.config = EnvConfig.from_kwargs(**self.kwargs)
         if plan is not None and plan_options:
-            raise ValueError("plan_options are for optimizing the population plan; a plan "
-                             "given to the oracle takes none")  # fmt: skip
+            raise ValueError(
+                "plan_options are for optimizing the population plan; a plan "
+                "given to the oracle takes none"
+            )
         if plan is not None:
             self._check_plan(plan)
         else:
@@ -248,8 +266,12 @@ class OraclePolicy:
         import inspect
 
         allowed = set(inspect.signature(optimize_openloop).parameters) - {
-            "env_id", "env_kwargs", "objective", "priors", "verbose",
-        }  # fmt: skip
+            "env_id",
+            "env_kwargs",
+            "objective",
+            "priors",
+            "verbose",
+        }
         unknown = sorted(set(options) - allowed)
         if unknown:
             raise ValueError(
@@ -266,9 +288,7 @@ class OraclePolicy:
     def reset(self, env: SaferVectorEnv) -> None:
         """Read every env's true plant and optimize its timeline (the module docstring)."""
         for key in dataclasses.asdict(self.config):
-            if key not in EPISODE_NEUTRAL and getattr(env.config, key) != getattr(
-                self.config, key
-            ):
+            if key not in EPISODE_NEUTRAL and getattr(env.config, key) != getattr(self.config, key):
                 raise ValueError(
                     f"the oracle was built for {key}={getattr(self.config, key)!r}, the env "
                     f"has {getattr(env.config, key)!r}"
@@ -330,9 +350,13 @@ class OraclePolicy:
             count = len(plants[part])
             env = self._env(count * per_plant)
             s, c = replica_scores(
-                env, timelines[part], seeds[part], self.settings.rate_margin, self.objective,
+                env,
+                timelines[part],
+                seeds[part],
+                self.settings.rate_margin,
+                self.objective,
                 plants[part],
-            )  # fmt: skip
+            )
             scores.append(s)
             coasted.append(c)
         both = np.concatenate(scores)
@@ -342,9 +366,10 @@ class OraclePolicy:
         """The candidates' env of ``num_envs`` envs (kept for the search's next generation)."""
         if num_envs not in self._envs:
             self._envs[num_envs] = SaferVectorEnv(
-                num_envs=num_envs, **{**self.kwargs, **self._tracking},
+                num_envs=num_envs,
+                **{**self.kwargs, **self._tracking},
                 autoreset_mode="SameStep",
-            )  # fmt: skip
+            )
         return self._envs[num_envs]
 
     def _say(self, text: str) -> None:
@@ -363,8 +388,9 @@ def make_oracle(name: str, env_id: str, env_kwargs: dict[str, Any] | None = None
     if name not in objectives:
         raise ValueError(f"unknown oracle {name!r}; known: {', '.join(objectives)}")
     options = dict(options)
-    special = {k: options.pop(k) for k in ("plan", "plan_options", "priors", "verbose")
-               if k in options}  # fmt: skip
+    special = {
+        k: options.pop(k) for k in ("plan", "plan_options", "priors", "verbose") if k in options
+    }
     plan_path = options.pop("plan_path", None)
     if plan_path is not None:
         if "plan" in special:

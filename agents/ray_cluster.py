@@ -34,9 +34,12 @@ def connect(address: str | None = None, num_cpus: int | None = None) -> None:
     try:
         if address is None:
             ray.init(  # "local": a new Ray of its own, even if another one runs here
-                address="local", num_cpus=num_cpus, include_dashboard=False,
-                log_to_driver=False, configure_logging=False,
-            )  # fmt: skip
+                address="local",
+                num_cpus=num_cpus,
+                include_dashboard=False,
+                log_to_driver=False,
+                configure_logging=False,
+            )
         else:
             ray.init(address=address, log_to_driver=False, configure_logging=False)
     except (ConnectionError, RuntimeError, ValueError) as error:

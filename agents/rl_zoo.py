@@ -34,8 +34,18 @@ def zoo_hyperparams(config: TrainConfig) -> dict[str, Any]:
     }
     if not entry["normalize"]:
         del entry["normalize"]
-    for name in ("learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
-                 "clip_range", "ent_coef", "vf_coef", "max_grad_norm"):  # fmt: skip
+    for name in (
+        "learning_rate",
+        "n_steps",
+        "batch_size",
+        "n_epochs",
+        "gamma",
+        "gae_lambda",
+        "clip_range",
+        "ent_coef",
+        "vf_coef",
+        "max_grad_norm",
+    ):
         entry[name] = getattr(ppo, name)
     if ppo.learning_rate_schedule == "linear":
         entry["learning_rate"] = f"lin_{ppo.learning_rate}"  # rl-zoo3's linear schedule

@@ -56,14 +56,26 @@ DEFAULT_ESTIMATORS = ESTIMATORS
 SCORES = ("eps_I", "eps_shape", "eps_Iinv_m")
 SCORE_LABELS = {"eps_I": "ε(I)", "eps_R": "ε(R)", "eps_shape": "ε(shape)", "eps_Iinv_m": "ε(I⁻¹m)"}
 ROW_KEYS = (
-    "policy", "estimator", "source", "eps_I_median", "eps_I_p90", "eps_R_median",
-    "eps_shape_median", "eps_Iinv_m_median", "clean_eps_I_median", "clean_eps_shape_median",
+    "policy",
+    "estimator",
+    "source",
+    "eps_I_median",
+    "eps_I_p90",
+    "eps_R_median",
+    "eps_shape_median",
+    "eps_Iinv_m_median",
+    "clean_eps_I_median",
+    "clean_eps_shape_median",
     "clean_eps_Iinv_m_median",
-)  # fmt: skip
+)
 POSTERIOR_ROW_KEYS = (
-    "posterior_I_median", "posterior_shape_median", "eps_I_over_posterior_rms",
-    "eps_shape_over_posterior_rms", "converged_fraction", "white_fraction",
-)  # fmt: skip
+    "posterior_I_median",
+    "posterior_shape_median",
+    "eps_I_over_posterior_rms",
+    "eps_shape_over_posterior_rms",
+    "converged_fraction",
+    "white_fraction",
+)
 """What every row also holds (a summary from before them is still read): the estimator's
 posterior bounds under its priors (median, percent) and its errors' RMS over them, its
 converged fraction, and the fraction of episodes with white residuals (None for an estimator
@@ -156,10 +168,16 @@ def _prepare_specs(
 
 
 def _run_world(
-    spec: str, name: str, env_id: str, base: dict[str, Any], source: str,
-    seeds: tuple[int, int], estimators: tuple[str, ...], threads: int | None,
+    spec: str,
+    name: str,
+    env_id: str,
+    base: dict[str, Any],
+    source: str,
+    seeds: tuple[int, int],
+    estimators: tuple[str, ...],
+    threads: int | None,
     priors: str | None = None,
-) -> tuple[str, str, dict[str, dict[str, np.ndarray]]]:  # fmt: skip
+) -> tuple[str, str, dict[str, dict[str, np.ndarray]]]:
     """One policy in one world (a job): every estimator's per-episode scores; the
     calibrated estimators' priors are ``priors`` (a preset name), else the world's bounds."""
     from agents.estimators import estimate_episodes
@@ -223,15 +241,24 @@ def load_job(path: Path, name: str, source: str) -> dict[str, dict[str, Any]]:
 
 
 def robustness_settings(
-    specs: list[str], env_id: str, base: dict[str, Any], sources: tuple[str, ...],
-    estimators: tuple[str, ...], seeds: tuple[int, int], priors: str | None = None,
-) -> dict[str, Any]:  # fmt: skip
+    specs: list[str],
+    env_id: str,
+    base: dict[str, Any],
+    sources: tuple[str, ...],
+    estimators: tuple[str, ...],
+    seeds: tuple[int, int],
+    priors: str | None = None,
+) -> dict[str, Any]:
     """What a run folder's manifest records: a resumed run must have the same (``priors``
     is recorded only when given, so that earlier run folders resume as they were)."""
     settings = {
-        "policies": list(specs), "env_id": env_id, "env_kwargs": base,
-        "sources": list(sources), "estimators": list(estimators), "seeds": list(seeds),
-    }  # fmt: skip
+        "policies": list(specs),
+        "env_id": env_id,
+        "env_kwargs": base,
+        "sources": list(sources),
+        "estimators": list(estimators),
+        "seeds": list(seeds),
+    }
     if priors is not None:
         settings["priors"] = priors
     return json.loads(json.dumps(settings))  # tuples as lists, as read back
@@ -317,9 +344,16 @@ def run_robustness(
             for j, source in enumerate(sources)
         ]
         scores = _run_jobs(
-            jobs, env_id, base, (seeds, priors), estimators, processes, ray_address, progress,
+            jobs,
+            env_id,
+            base,
+            (seeds, priors),
+            estimators,
+            processes,
+            ray_address,
+            progress,
             note,
-        )  # fmt: skip
+        )
     return summarize(scores, names, sources, estimators, env_id, seeds)
 
 
@@ -503,19 +537,34 @@ def format_tables(summary: dict[str, Any], markdown: bool = False) -> str:
     bounded = [r for r in summary["rows"] if r.get("posterior_I_median") is not None]
     if bounded:
         headers = [
-            "policy", "estimator", "world", "bound_I %", "ε(I) %", "RMS ε(I)/bound",
-            "bound_shape %", "ε(shape) %", "RMS ε(shape)/bound", "converged", "white",
-        ]  # fmt: skip
+            "policy",
+            "estimator",
+            "world",
+            "bound_I %",
+            "ε(I) %",
+            "RMS ε(I)/bound",
+            "bound_shape %",
+            "ε(shape) %",
+            "RMS ε(shape)/bound",
+            "converged",
+            "white",
+        ]
         lines = [
             [
-                r["policy"], r["estimator"], r["source"], _g(r["posterior_I_median"]),
-                _g(r["eps_I_median"]), _g(r["eps_I_over_posterior_rms"]),
-                _g(r["posterior_shape_median"]), _g(r["eps_shape_median"]),
-                _g(r["eps_shape_over_posterior_rms"]), _percent(r["converged_fraction"]),
+                r["policy"],
+                r["estimator"],
+                r["source"],
+                _g(r["posterior_I_median"]),
+                _g(r["eps_I_median"]),
+                _g(r["eps_I_over_posterior_rms"]),
+                _g(r["posterior_shape_median"]),
+                _g(r["eps_shape_median"]),
+                _g(r["eps_shape_over_posterior_rms"]),
+                _percent(r["converged_fraction"]),
                 _percent(r["white_fraction"]),
             ]
             for r in bounded
-        ]  # fmt: skip
+        ]
         title = (
             "the posterior (Van Trees) bound under the estimator's priors beside its error: "
             "medians %, and the RMS over the episodes of each error over its own bound "

@@ -59,8 +59,7 @@ def check_folder_command(folder: Path, command: str, flag: str = "--resume") -> 
     found = folder_command(folder)
     if found is not None and found != command:
         raise ValueError(
-            f"{flag} {str(folder)!r}: a folder of 'massprops {found}', not of 'massprops "
-            f"{command}'"
+            f"{flag} {str(folder)!r}: a folder of 'massprops {found}', not of 'massprops {command}'"
         )
 
 

@@ -68,9 +68,17 @@ from agents.run_folder import (
 from massprops_env.config import check_keys, config_path, read_yaml
 
 SWEEP_KEYS = {
-    "name", "base", "seeds", "overrides", "space", "num_samples", "sample_seed", "scheduler",
-    "max_concurrent", "cpus_per_trial",
-}  # fmt: skip
+    "name",
+    "base",
+    "seeds",
+    "overrides",
+    "space",
+    "num_samples",
+    "sample_seed",
+    "scheduler",
+    "max_concurrent",
+    "cpus_per_trial",
+}
 DISTRIBUTIONS = {
     "choice": "a list of values",
     "grid": "a list of values",
@@ -168,12 +176,15 @@ def load_sweep(path: str | Path) -> SweepConfig:
 
 def _check_distribution(key: str, spec: Any, source: str) -> None:
     if not (isinstance(spec, dict) and len(spec) == 1):
-        _fail(source, f"space.{key}: expected one distribution such as {{choice: [...]}}, "
-                      f"got {spec!r}")  # fmt: skip
+        _fail(
+            source,
+            f"space.{key}: expected one distribution such as {{choice: [...]}}, got {spec!r}",
+        )
     ((kind, args),) = spec.items()
     if kind not in DISTRIBUTIONS:
-        _fail(source, f"space.{key}: unknown distribution {kind!r}; known: "
-                      f"{', '.join(DISTRIBUTIONS)}")  # fmt: skip
+        _fail(
+            source, f"space.{key}: unknown distribution {kind!r}; known: {', '.join(DISTRIBUTIONS)}"
+        )
     ok = isinstance(args, list) and len(args) >= 1
     if kind in ("uniform", "loguniform", "randint"):
         ok = ok and len(args) == 2 and all(_number(a) for a in args) and args[0] < args[1]
@@ -494,15 +505,26 @@ def summarize(sweep: SweepConfig, points: list[dict], grid, wall: float) -> dict
         eps = np.array([t["eps_I_median"] for t in done], dtype=float)
         ratio = eps / triple[index]
         stopped = sum(1 for t in trials if t["point"] == index and t["stopped_early"])
-        row = {"point": index, "params": point, "seeds_done": len(done), "seeds": sweep.seeds,
-               "seeds_stopped_early": stopped}  # fmt: skip
+        row = {
+            "point": index,
+            "params": point,
+            "seeds_done": len(done),
+            "seeds": sweep.seeds,
+            "seeds_stopped_early": stopped,
+        }
         for key, values in (("eps_I", eps), ("ratio_to_triple", ratio)):
             row.update(_stats(values, key))
         row["triple_eps_I_median"] = triple[index]
         rows.append(row)
     trained = [t["train_seconds"] for t in trials if t["train_seconds"]]
-    concurrency = max(1, min(sweep.max_concurrent, len(trials), cluster_cpus() // max(
-        1, math.ceil(sweep.cpus_per_trial))))  # fmt: skip
+    concurrency = max(
+        1,
+        min(
+            sweep.max_concurrent,
+            len(trials),
+            cluster_cpus() // max(1, math.ceil(sweep.cpus_per_trial)),
+        ),
+    )
     ideal = sum(trained) / concurrency if trained else 0.0
     packed = _makespan(trained, concurrency)
     ranked = [r for r in rows if r["seeds_done"]]
@@ -577,8 +599,17 @@ def _triple_references(sweep: SweepConfig, points: list[dict]) -> list[float]:
 
 def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
     """Per point: its parameters and the final median eps_I over seeds, with the ratio."""
-    headers = ["point", "parameters", "seeds", "ε(I) median %: mean ± SD", "min", "max",
-               "/ triple: mean ± SD", "min", "max"]  # fmt: skip
+    headers = [
+        "point",
+        "parameters",
+        "seeds",
+        "ε(I) median %: mean ± SD",
+        "min",
+        "max",
+        "/ triple: mean ± SD",
+        "min",
+        "max",
+    ]
     rows = []
     for r in summary["points"]:
         params = ", ".join(f"{k}={_short(v)}" for k, v in r["params"].items()) or "(base)"
@@ -635,8 +666,16 @@ def write_outputs(summary: dict[str, Any], sweep: SweepConfig, folder: Path) -> 
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "results.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     (folder / "results.md").write_text(format_table(summary, markdown=True) + "\n")
-    keys = ["eps_I_mean", "eps_I_sd", "eps_I_min", "eps_I_max", "ratio_to_triple_mean",
-            "ratio_to_triple_sd", "ratio_to_triple_min", "ratio_to_triple_max"]  # fmt: skip
+    keys = [
+        "eps_I_mean",
+        "eps_I_sd",
+        "eps_I_min",
+        "eps_I_max",
+        "ratio_to_triple_mean",
+        "ratio_to_triple_sd",
+        "ratio_to_triple_min",
+        "ratio_to_triple_max",
+    ]
     with (folder / "results.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["point", "params", "seeds_done", *keys])
@@ -670,9 +709,14 @@ def write_curves(summary: dict[str, Any], folder: Path) -> Path:
         data = np.load(path)
         point = trial["point"]
         ax.semilogy(
-            data["timesteps"], data["eps_I_median"], "-", color=f"C{point % 10}", lw=1, alpha=0.8,
+            data["timesteps"],
+            data["eps_I_median"],
+            "-",
+            color=f"C{point % 10}",
+            lw=1,
+            alpha=0.8,
             label=None if point in labelled else f"point {point}",
-        )  # fmt: skip
+        )
         labelled.add(point)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("validation median ε(I), %")

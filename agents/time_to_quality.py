@@ -167,26 +167,47 @@ def format_table(summary: dict[str, Any]) -> str:
     levels = summary["levels"]
     triple, oracle = levels.get("triple"), levels.get("oracle")
     openloop_final = summary["openloop"][-1]["eps_I_median"]
-    headers = ["method", "seconds", "ε(I) median %", "/ triple", "/ oracle",
-               "s to openloop's level", "s to 1.1x oracle"]  # fmt: skip
+    headers = [
+        "method",
+        "seconds",
+        "ε(I) median %",
+        "/ triple",
+        "/ oracle",
+        "s to openloop's level",
+        "s to 1.1x oracle",
+    ]
     rows = []
-    curves = {**{f"PPO {name}": c for name, c in summary["ppo"].items()},
-              "openloop (CEM)": summary["openloop"]}  # fmt: skip
+    curves = {
+        **{f"PPO {name}": c for name, c in summary["ppo"].items()},
+        "openloop (CEM)": summary["openloop"],
+    }
     for name, curve in curves.items():
         last = curve[-1]
         reach = _time_to_reach(curve, openloop_final)
         near = None if oracle is None else _time_to_reach(curve, 1.1 * oracle)
-        rows.append([
-            name, f"{last['seconds']:.0f}", f"{last['eps_I_median']:.3g}",
-            "" if triple is None else f"{last['eps_I_median'] / triple:.3f}",
-            "" if oracle is None else f"{last['eps_I_median'] / oracle:.3f}",
-            "-" if reach is None else f"{reach:.0f}", "-" if near is None else f"{near:.0f}",
-        ])  # fmt: skip
+        rows.append(
+            [
+                name,
+                f"{last['seconds']:.0f}",
+                f"{last['eps_I_median']:.3g}",
+                "" if triple is None else f"{last['eps_I_median'] / triple:.3f}",
+                "" if oracle is None else f"{last['eps_I_median'] / oracle:.3f}",
+                "-" if reach is None else f"{reach:.0f}",
+                "-" if near is None else f"{near:.0f}",
+            ]
+        )
     for name, median in levels.items():
-        rows.append([
-            name, "", f"{median:.3g}", "" if triple is None else f"{median / triple:.3f}",
-            "" if oracle is None else f"{median / oracle:.3f}", "", "",
-        ])  # fmt: skip
+        rows.append(
+            [
+                name,
+                "",
+                f"{median:.3g}",
+                "" if triple is None else f"{median / triple:.3f}",
+                "" if oracle is None else f"{median / oracle:.3f}",
+                "",
+                "",
+            ]
+        )
     lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines)
@@ -202,12 +223,21 @@ def write_figure(summary: dict[str, Any], path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7.0, 4.2), dpi=110)
     for index, (name, curve) in enumerate(summary["ppo"].items()):
         ax.loglog(
-            [p["seconds"] for p in curve], [p["eps_I_median"] for p in curve], "o-",
-            color="tab:blue", alpha=0.5 + 0.5 / (index + 1), label=f"PPO {name}",
-        )  # fmt: skip
+            [p["seconds"] for p in curve],
+            [p["eps_I_median"] for p in curve],
+            "o-",
+            color="tab:blue",
+            alpha=0.5 + 0.5 / (index + 1),
+            label=f"PPO {name}",
+        )
     curve = summary["openloop"]
-    ax.loglog([p["seconds"] for p in curve], [p["eps_I_median"] for p in curve], "s-",
-              color="tab:orange", label="openloop (CEM)")  # fmt: skip
+    ax.loglog(
+        [p["seconds"] for p in curve],
+        [p["eps_I_median"] for p in curve],
+        "s-",
+        color="tab:orange",
+        label="openloop (CEM)",
+    )
     styles = {"triple": ("k", "--"), "greedy": ("tab:green", "-."), "oracle": ("tab:red", ":")}
     for name, median in summary["levels"].items():
         color, style = styles.get(name, ("tab:gray", ":"))

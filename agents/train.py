@@ -85,9 +85,12 @@ def build_training_env(config: TrainConfig, n_envs: int | None = None, seed: int
     # PPO reads no env info beyond terminal_observation and TimeLimit.truncated (always
     # there): copying the rest into 16 dicts a step would only cost time.
     venv = make_sb3_vec_env(
-        config.env_id, n_envs or config.n_envs, info_keys=(),
-        time_limit_terminal=config.time_limit_terminal, **config.env_kwargs,
-    )  # fmt: skip
+        config.env_id,
+        n_envs or config.n_envs,
+        info_keys=(),
+        time_limit_terminal=config.time_limit_terminal,
+        **config.env_kwargs,
+    )
     venv = VecMonitor(venv)
     seed_training_env(venv, config if seed is None else _with_seed(config, seed))
     return venv
@@ -225,9 +228,11 @@ def train(
     validator = Validator(config, run_dir)
     if resume is not None:
         model = PPO.load(
-            resume_model(resume), env=venv, device="cpu",
+            resume_model(resume),
+            env=venv,
+            device="cpu",
             tensorboard_log=portable_path(run_dir / "tb"),
-        )  # fmt: skip
+        )
         done_before = model.num_timesteps
         remaining = config.total_timesteps - done_before
         if remaining <= 0:
@@ -238,9 +243,14 @@ def train(
         _carry_over_validation(validator, resume_dir(resume), run_dir, done_before)
     else:
         model = PPO(
-            "MlpPolicy", venv, seed=config.seed, device="cpu", verbose=0,
-            tensorboard_log=portable_path(run_dir / "tb"), **config.ppo.sb3_kwargs(),
-        )  # fmt: skip
+            "MlpPolicy",
+            venv,
+            seed=config.seed,
+            device="cpu",
+            verbose=0,
+            tensorboard_log=portable_path(run_dir / "tb"),
+            **config.ppo.sb3_kwargs(),
+        )
         done_before, remaining = 0, config.total_timesteps
     env_seeds = seed_training_env(venv, config, resumed_at=done_before)  # PPO seeded s + i
     reporter = None

@@ -11,9 +11,16 @@ import numpy as np
 from agents.config import TrainConfig
 
 HISTORY_KEYS = (
-    "timesteps", "eps_I_median", "eps_R_median", "crlb_I_median", "crlb_R_median",
-    "posterior_I_median", "posterior_shape_median", "score", "wall_seconds",
-)  # fmt: skip
+    "timesteps",
+    "eps_I_median",
+    "eps_R_median",
+    "crlb_I_median",
+    "crlb_R_median",
+    "posterior_I_median",
+    "posterior_shape_median",
+    "score",
+    "wall_seconds",
+)
 """What every validation appends to evaluations.npz; ``wall_seconds`` is the wall time since
 the validator was built, at the start of training (NaN in runs that predate it)."""
 

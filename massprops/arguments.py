@@ -147,9 +147,7 @@ def add_deprecated_switch(
     add_deprecated(parser, old, new, dest, nargs=0, const=value, default=argparse.SUPPRESS)
 
 
-def split_legacy_ray_address(
-    parser: argparse.ArgumentParser, argv: Sequence[str]
-) -> list[str]:
+def split_legacy_ray_address(parser: argparse.ArgumentParser, argv: Sequence[str]) -> list[str]:
     """``--ray ADDRESS`` and ``--ray=ADDRESS`` (the old optional value) as ``--ray --address
     ADDRESS``, with a deprecation warning. A word after ``--ray`` that is no Ray address
     (`looks_like_ray_address`) is left alone: ``--ray triple coast`` names two policies."""
@@ -183,10 +181,13 @@ def split_legacy_ray_address(
 def add_seeds(parser: argparse.ArgumentParser, default: str, what: str, flag="--seeds") -> None:
     """``--seeds START:COUNT`` (a bare COUNT means 0:COUNT)."""
     parser.add_argument(
-        flag, type=seed_range, default=seed_range(default), metavar="START:COUNT",
+        flag,
+        type=seed_range,
+        default=seed_range(default),
+        metavar="START:COUNT",
         help=f"{what}: seeds START .. START+COUNT-1; a bare COUNT means 0:COUNT "
         f"(default: {default})",
-    )  # fmt: skip
+    )
 
 
 def add_out(parser: argparse.ArgumentParser, what: str) -> None:
@@ -202,23 +203,29 @@ def add_json(parser: argparse.ArgumentParser, what: str = "also write the summar
 def add_processes(parser: argparse.ArgumentParser, what: str) -> None:
     """``--processes N``."""
     parser.add_argument(
-        "--processes", type=positive_int, default=1, metavar="N",
+        "--processes",
+        type=positive_int,
+        default=1,
+        metavar="N",
         help=f"{what} in N worker processes (default 1; the numbers do not change)",
-    )  # fmt: skip
+    )
 
 
 def add_ray(parser: argparse.ArgumentParser, what: str) -> None:
     """``--ray`` (a switch) and ``--address HOST:PORT``."""
     parser.add_argument(
-        "--ray", action="store_true",
+        "--ray",
+        action="store_true",
         help=f"run {what} as Ray tasks (one CPU each; the numbers of --processes): on local "
         "Ray, or on the cluster at --address",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--address", type=ray_address, metavar="HOST:PORT",
+        "--address",
+        type=ray_address,
+        metavar="HOST:PORT",
         help=f"with --ray: the Ray cluster to join ({RAY_ADDRESS_FORMS}; default: "
         "RAY_ADDRESS if set, else a local Ray)",
-    )  # fmt: skip
+    )
 
 
 def add_quiet(parser: argparse.ArgumentParser) -> None:
@@ -231,11 +238,12 @@ def add_quiet(parser: argparse.ArgumentParser) -> None:
 def add_priors(parser: argparse.ArgumentParser) -> None:
     """``--priors NAME``: the calibrated estimators' priors, an error preset's name."""
     parser.add_argument(
-        "--priors", metavar="NAME",
+        "--priors",
+        metavar="NAME",
         help="the priors of the estimators that model the calibration (map): an error "
         "preset's bounds (e.g. flight), whatever the world; default: the world's own bounds "
         "(none in the clean world)",
-    )  # fmt: skip
+    )
 
 
 def check_priors(parser: argparse.ArgumentParser, name: str | None) -> None:
@@ -334,7 +342,7 @@ def plants_choice(text: str) -> PlantChoice:
     >= 1 about the nominal member, 1.5 for the out-of-range plants), or the path of a plant
     file (`massprops_env.plant_files`, read and checked here: a bad file is the loader's
     error, naming the plant and the problem)."""
-    from massprops_env.core.plants import PLANT_CHOICES
+    from massprops_env.core.world.plants import PLANT_CHOICES
     from massprops_env.plant_files import load_plants
 
     name, colon, spread = str(text).partition(":")
@@ -366,18 +374,22 @@ def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
     """``--plants`` (`plants_choice`) and ``--rate-shield`` / ``--no-rate-shield``; both go
     over the env's kwargs in `resolve_env`."""
     parser.add_argument(
-        "--plants", type=plants_choice, metavar="randomized|nominal|population[:SPREAD]|FILE",
+        "--plants",
+        type=plants_choice,
+        metavar="randomized|nominal|population[:SPREAD]|FILE",
         help="the plants every policy flies: randomized (around Table 2), nominal (Table 2), "
         "population (the crew population; population:1.5 widens every range 1.5x about its "
         "nominal member: the out-of-range plants), or a plant file FILE.yaml of K plants "
         "(seed START+i flies plant i mod K); default: the env's",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--rate-shield", action=argparse.BooleanOptionalAction, default=None,
+        "--rate-shield",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="fly every policy with the rate shield on (a command that could take any of the "
         "plants past the rate limit is flown as a coast, and counted) or off; default: the "
         "env's",
-    )  # fmt: skip
+    )
 
 
 def plant_overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -399,15 +411,21 @@ def add_env_arguments(parser: argparse.ArgumentParser, default_env: str) -> None
         "--env-id", choices=sorted(ENV_DEFAULTS), help=f"the env (default: {default_env})"
     )
     parser.add_argument(
-        "--env-config", type=env_config, metavar="NAME|FILE",
+        "--env-config",
+        type=env_config,
+        metavar="NAME|FILE",
         help="an env config: a name of configs/env/ (e.g. flight, nominal) or a YAML file with "
         "env_id and env_kwargs; its env_id and kwargs go over the base env",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--env-kwarg", action="append", type=parse_env_kwarg, default=[], metavar="KEY=VALUE",
+        "--env-kwarg",
+        action="append",
+        type=parse_env_kwarg,
+        default=[],
+        metavar="KEY=VALUE",
         help="set one env kwarg, over --env-config (repeatable), e.g. --env-kwarg "
         "estimator=bias_compensated",
-    )  # fmt: skip
+    )
 
 
 def resolve_env(
@@ -433,9 +451,10 @@ def resolve_env(
     base = base_kwargs if (env_id == base_id and base_kwargs is not None) else None
     base = base if base is not None else ENV_DEFAULTS[env_id].as_kwargs()
     overrides = {
-        **(overlay.kwargs if overlay is not None else {}), **dict(args.env_kwarg),
+        **(overlay.kwargs if overlay is not None else {}),
+        **dict(args.env_kwarg),
         **plant_overrides(args),
-    }  # fmt: skip
+    }
     try:
         return env_id, EnvConfig.from_kwargs(base, **overrides).as_kwargs()
     except (TypeError, ValueError) as error:

@@ -159,9 +159,14 @@ class Progress:
     def _update_bar(self, done: int, total: int, label: str) -> None:
         if self._bar is None:
             self._bar = self._tqdm(
-                total=total, initial=done, desc=self.title, unit=f" {self.unit}",
-                file=self.stream, dynamic_ncols=True, leave=True,
-            )  # fmt: skip
+                total=total,
+                initial=done,
+                desc=self.title,
+                unit=f" {self.unit}",
+                file=self.stream,
+                dynamic_ncols=True,
+                leave=True,
+            )
         if total != self._bar.total:
             self._bar.total = total
         self._bar.n = done

@@ -28,9 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from massprops_env.core.calibration import Priors
-from massprops_env.core.dynamics import kinetic_energy
-from massprops_env.core.estimator import (
+from massprops_env.core.estimation.lse import (
     COND_CAP,
     Estimate,
     EstimatorBatch,
@@ -39,12 +37,14 @@ from massprops_env.core.estimator import (
     relative_error,
     solve_sqrt_information,
 )
-from massprops_env.core.information import GyroData, OutputErrorModel, cramer_rao, posterior
-from massprops_env.core.maneuvers import MANEUVERS
-from massprops_env.core.ml import estimate as ml_estimate
-from massprops_env.core.params import PARAMETER_NAMES, MassProperties
-from massprops_env.core.safer import COMMAND_NAMES, SaferModel, table1_comparison
-from massprops_env.core.simulate import Record, simulate_maneuver
+from massprops_env.core.estimation.ml import estimate as ml_estimate
+from massprops_env.core.information.bounds import GyroData, OutputErrorModel, cramer_rao, posterior
+from massprops_env.core.physics.dynamics import kinetic_energy
+from massprops_env.core.physics.maneuvers import MANEUVERS
+from massprops_env.core.physics.params import PARAMETER_NAMES, MassProperties
+from massprops_env.core.physics.safer import COMMAND_NAMES, SaferModel, table1_comparison
+from massprops_env.core.physics.simulate import Record, simulate_maneuver
+from massprops_env.core.world.calibration import Priors
 
 MODEL = SaferModel()
 """Jets, gyro (50 Hz, 0.1 deg/s) and the nominal plant of Tables 1-2."""
@@ -266,9 +266,11 @@ FLIGHT_PRIORS = ("flight", "gyro perfect", "jets perfect")
 """The flight world's priors (the ``flight`` preset's error bounds as Gaussian priors), and the
 same with the gyro's scale and alignment known exactly, or the jets' thrust and alignment."""
 REPRODUCTION_STEPS = (
-    len({case.maneuver for case in CASES}) + len(CASES) + len(INFORMATION_CASES)
+    len({case.maneuver for case in CASES})
+    + len(CASES)
+    + len(INFORMATION_CASES)
     + len(FLIGHT_MANEUVERS)
-)  # fmt: skip
+)
 """The units of work `run_reproduction` reports: each maneuver flown, each case estimated,
 each information case bounded, each flight-world maneuver bounded."""
 

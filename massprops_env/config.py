@@ -17,14 +17,14 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from massprops_env.core.jet_select import ACTION_MODES
-from massprops_env.core.plants import PLANT_CHOICES
-from massprops_env.core.reward import REWARD_MODES
+from massprops_env.core.engine.reward import REWARD_MODES
+from massprops_env.core.physics.jet_select import ACTION_MODES
+from massprops_env.core.world.plants import PLANT_CHOICES
 
 if TYPE_CHECKING:
-    from massprops_env.core.calibration import Priors
-    from massprops_env.core.episodes import EpisodeParams
-    from massprops_env.core.errors import ErrorSources
+    from massprops_env.core.engine.episodes import EpisodeParams
+    from massprops_env.core.world.calibration import Priors
+    from massprops_env.core.world.errors import ErrorSources
 
 INERTIA_ENV_ID = "MassProps/SaferInertia-v0"
 FULL_ENV_ID = "MassProps/SaferMassProps-v0"
@@ -79,18 +79,35 @@ def config_path(name_or_path: str | Path, kind: str) -> Path:
 
 
 _POSITIVE = (
-    "episode_duration", "decision_interval", "rate_limit_deg_s", "gyro_rate_hz",
-    "log10_cond_cap", "error_cap_percent", "error_floor_percent",
-)  # fmt: skip
+    "episode_duration",
+    "decision_interval",
+    "rate_limit_deg_s",
+    "gyro_rate_hz",
+    "log10_cond_cap",
+    "error_cap_percent",
+    "error_floor_percent",
+)
 _NON_NEGATIVE = (
-    "jet_budget", "rate_limit_penalty", "axis_tilt_deg", "com_offset_m", "gyro_noise_deg_s",
-    "cond_weight", "error_weight", "propellant_cost",
-)  # fmt: skip
+    "jet_budget",
+    "rate_limit_penalty",
+    "axis_tilt_deg",
+    "com_offset_m",
+    "gyro_noise_deg_s",
+    "cond_weight",
+    "error_weight",
+    "propellant_cost",
+)
 ERROR_FIELDS = (
-    "thrust_error", "jet_misalignment_deg", "gyro_bias_range_deg_s", "gyro_scale_error",
-    "gyro_misalignment_deg", "gyro_quantization_deg_s", "gravity_gradient_torque_nm",
-    "aero_torque_nm", "solar_torque_nm",
-)  # fmt: skip
+    "thrust_error",
+    "jet_misalignment_deg",
+    "gyro_bias_range_deg_s",
+    "gyro_scale_error",
+    "gyro_misalignment_deg",
+    "gyro_quantization_deg_s",
+    "gravity_gradient_torque_nm",
+    "aero_torque_nm",
+    "solar_torque_nm",
+)
 """The true plant's errors (`core.errors`): all 0 (off) by default, drawn per episode."""
 _FRACTIONS = ("thrust_error", "gyro_scale_error")
 _ANGLES_DEG = ("jet_misalignment_deg", "gyro_misalignment_deg")
@@ -111,7 +128,7 @@ class EnvConfig:
         rate_limit_penalty: reward subtracted when the rate limit ends an episode.
         plant: the plants the episodes fly: "randomized" (drawn each episode around Table 2,
             by the three fields below), "nominal" (Table 2 exactly), "population" (drawn each
-            episode from the crew population, `massprops_env.core.population`), or the path
+            episode from the crew population, `massprops_env.core.world.population`), or the path
             of a plant file (YAML, `massprops_env.plant_files`: each episode flies one of its
             plants, drawn uniformly, unless a reset names one).
         moment_spread: principal moments are Table 2's times U(1 - spread, 1 + spread).
@@ -133,7 +150,7 @@ class EnvConfig:
             every step (always on with the "information" and "posterior" rewards); with
             priors in play also the posterior bounds (``info["posterior_I"]``, ...).
         priors: what the flight computer assumes about the calibration (its priors, Gaussian
-            with the SDs of `massprops_env.core.calibration.Priors.from_sources`): None (the
+            with the SDs of `massprops_env.core.world.calibration.Priors.from_sources`): None (the
             world's own error bounds, those of the error fields below, when any is on; none in
             the clean world), an error preset's name (``configs/env/<name>.yaml``'s error
             fields, e.g. "flight"), or explicit bounds: a mapping of error fields
@@ -223,10 +240,12 @@ class EnvConfig:
             self.plant_file_plants()  # a plant file, or a ValueError naming the field
         _require(
             self.population_spread >= 1,
-            "population_spread", self.population_spread, "must be at least 1",
-        )  # fmt: skip
+            "population_spread",
+            self.population_spread,
+            "must be at least 1",
+        )
         if self.population_spread != 1:
-            from massprops_env.core.plants import crew_population
+            from massprops_env.core.world.plants import crew_population
 
             crew_population(self.population_spread)  # a valid population, or a ValueError
         for name, choices in (
@@ -259,27 +278,32 @@ class EnvConfig:
         )
         _require(
             self.error_floor_percent < self.error_cap_percent,
-            "error_floor_percent", self.error_floor_percent, "must be below error_cap_percent",
-        )  # fmt: skip
+            "error_floor_percent",
+            self.error_floor_percent,
+            "must be below error_cap_percent",
+        )
         samples = self.decision_interval * self.gyro_rate_hz
         _require(
             abs(samples - round(samples)) < 1e-9 and round(samples) >= 1,
-            "decision_interval", self.decision_interval,
+            "decision_interval",
+            self.decision_interval,
             f"must be a whole number of gyro samples (1/{self.gyro_rate_hz:g} s)",
-        )  # fmt: skip
+        )
         steps = self.episode_duration / self.decision_interval
         _require(
             abs(steps - round(steps)) < 1e-9,
-            "episode_duration", self.episode_duration,
+            "episode_duration",
+            self.episode_duration,
             f"must be a whole number of decision intervals ({self.decision_interval:g} s)",
-        )  # fmt: skip
+        )
         object.__setattr__(self, "priors", _checked_priors(self.priors))
         _require(
             self.reward_mode != "posterior" or self.calibration_priors() is not None,
-            "reward_mode", self.reward_mode,
+            "reward_mode",
+            self.reward_mode,
             f"needs priors on the calibration, and priors={self.priors!r} puts none in play "
             "in this world (give priors a preset name such as 'flight', or nonzero bounds)",
-        )  # fmt: skip
+        )
 
     def plant_file_plants(self):
         """The plants of the plant file ``plant`` names (`massprops_env.plant_files`), as a
@@ -319,7 +343,7 @@ class EnvConfig:
 
     def error_sources(self) -> ErrorSources:
         """The core's `ErrorSources` of these error fields (SI units)."""
-        from massprops_env.core.errors import ErrorSources
+        from massprops_env.core.world.errors import ErrorSources
 
         return ErrorSources(
             thrust_error=self.thrust_error,
@@ -341,7 +365,7 @@ class EnvConfig:
     def calibration_priors(self) -> Priors | None:
         """The core's `calibration.Priors` of ``priors`` (module docstring), or None when no
         prior is in play (every bound with a prior zero)."""
-        from massprops_env.core.calibration import Priors
+        from massprops_env.core.world.calibration import Priors
 
         if self.priors is None:
             sources = self.error_sources()
@@ -357,12 +381,12 @@ class EnvConfig:
 
         Imports the numerical core, which ``import massprops_env`` does not load.
         """
-        from massprops_env.core.episodes import EpisodeParams
-        from massprops_env.core.estimator import EstimatorSpec
-        from massprops_env.core.params import GyroParams
-        from massprops_env.core.plants import PlantDistribution, crew_population
-        from massprops_env.core.reward import RewardParams
-        from massprops_env.core.safer import SaferModel
+        from massprops_env.core.engine.episodes import EpisodeParams
+        from massprops_env.core.engine.reward import RewardParams
+        from massprops_env.core.estimation.lse import EstimatorSpec
+        from massprops_env.core.physics.params import GyroParams
+        from massprops_env.core.physics.safer import SaferModel
+        from massprops_env.core.world.plants import PlantDistribution, crew_population
 
         gyro = GyroParams.from_degrees(
             self.gyro_rate_hz, self.gyro_noise_deg_s, self.gyro_bias_deg_s
@@ -451,9 +475,11 @@ def _checked_priors(value: Any) -> str | tuple[tuple[str, float], ...] | None:
     for name, bound in bounds.items():
         ok = isinstance(bound, (int, float)) and not isinstance(bound, bool)
         _require(
-            ok and math.isfinite(bound) and bound >= 0, f"priors[{name!r}]", bound,
+            ok and math.isfinite(bound) and bound >= 0,
+            f"priors[{name!r}]",
+            bound,
             "must be a non-negative finite bound",
-        )  # fmt: skip
+        )
         if name in _FRACTIONS:
             _require(bound < 1, f"priors[{name!r}]", bound, "must be below 1")
         if name in _ANGLES_DEG:
@@ -532,9 +558,16 @@ def env_section(data: dict[str, Any], source: str = "config") -> tuple[str, dict
 
 
 SINGLE_SOURCE_PRESETS = (
-    "thrust_error", "jet_misalignment", "gyro_bias", "gyro_scale", "gyro_misalignment",
-    "gyro_quantization", "gravity_gradient", "aero_drag", "solar_pressure",
-)  # fmt: skip
+    "thrust_error",
+    "jet_misalignment",
+    "gyro_bias",
+    "gyro_scale",
+    "gyro_misalignment",
+    "gyro_quantization",
+    "gravity_gradient",
+    "aero_drag",
+    "solar_pressure",
+)
 """The presets in ``configs/env/`` that each turn one error source on at its flight value."""
 ERROR_PRESETS = ("paper", "flight", "bias_and_torques", *SINGLE_SOURCE_PRESETS)
 """Every error preset: none ("paper"), all ("flight"), the gyro bias with Table 6's torques,

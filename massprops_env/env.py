@@ -9,15 +9,15 @@ import numpy as np
 from gymnasium import spaces
 
 from massprops_env.config import EnvConfig, check_keys
-from massprops_env.core.episodes import (
+from massprops_env.core.engine.episodes import (
     EpisodeBatch,
     EpisodeParams,
     observation_bounds,
     observation_names,
 )
-from massprops_env.core.params import MassProperties
-from massprops_env.core.plants import PLANT_CHOICES
-from massprops_env.core.safer import COMMAND_NAMES
+from massprops_env.core.physics.params import MassProperties
+from massprops_env.core.physics.safer import COMMAND_NAMES
+from massprops_env.core.world.plants import PLANT_CHOICES
 
 RESET_OPTIONS = {"plant"}
 
@@ -149,7 +149,7 @@ class SaferEnv(gym.Env):
 
       (``cond_weight`` is not used), so the return is error_weight (log10 cap - e_T) minus the
       costs: a function of the final bound. A maneuver that scores well here is one on which
-      an efficient estimator (the output-error ML of `massprops_env.core.ml`) does well.
+      an efficient estimator (the output-error ML of `massprops_env.core.estimation.ml`) does well.
     - ``"posterior"``: the same with e_t the mean of log10 ``posterior_I``,
       ``posterior_shape`` (and ``posterior_R`` in the full env), each clipped to
       [log10 ``error_floor_percent``, log10 ``error_cap_percent``]: the posterior (Van Trees)
@@ -166,7 +166,7 @@ class SaferEnv(gym.Env):
       U(-``com_offset_m``, ``com_offset_m``) per axis;
     - ``"nominal"``: Table 2 exactly;
     - ``"population"``: a crew member of the crew population
-      (`massprops_env.core.population`, where every assumption and its source is stated):
+      (`massprops_env.core.world.population`, where every assumption and its source is stated):
       SAFER on a suited astronaut of stature U(1.575, 1.905) m and body-mass index U(18.5,
       29) kg/m^2, legs and each arm at any flexion of their ranges, carrying an item of 1-20
       kg in front of the chest with probability 0.5. Its principal moments span 0.70-2.04x,
@@ -185,14 +185,14 @@ class SaferEnv(gym.Env):
     Before every decision interval the env masks each command that could take any of the
     configured plants past ``rate_limit_deg_s``, during the firing or in any coast after it
     until the episode's end. The configured plants are ``plant``'s, built into a
-    `massprops_env.core.shield.PlantEnvelope` once at construction: the randomized
+    `massprops_env.core.engine.shield.PlantEnvelope` once at construction: the randomized
     distribution's bounds, the crew population's certified bounds (with its spread), Table 2,
     or the plant file's plants. ``action_masks()`` and ``info["action_mask"]`` are the
     propellant's mask and the shield's together (an action must pass both; the form
     ``sb3_contrib.MaskablePPO`` takes). An action the shield masks that is sent anyway (by a
     policy that ignores the mask, such as the scripted maneuvers) is flown as a coast, and
     ``info["shielded"]`` says so. In the multidiscrete mode the mask is per axis
-    (`massprops_env.core.shield.multidiscrete_shield_mask`): every action built from allowed
+    (`massprops_env.core.engine.shield.multidiscrete_shield_mask`): every action built from allowed
     choices is safe, and an action with a masked choice is flown as a coast.
 
     The guarantee: let lambda bound every configured plant's smallest principal moment from
@@ -205,11 +205,11 @@ class SaferEnv(gym.Env):
 
     with |w_k| and |H_k| = |I w_k| those of the simulated body. Then, for every plant of the
     configured ones, |w(t)| <= w_max at every instant of the episode whatever the policy
-    sends: the theorem of `massprops_env.core.shield` and its proof (in short, lambda |w|^2 <=
-    2 T; T is constant in a coast and grows by at most |m| |w| per second while firing; and
-    2 T_k = w_k . H_k <= |w_k| |H_k| at every decision). So the rate limit never ends a
-    shielded episode (up to the RK4 integrator's error, far inside the bound's slack). A
-    coast is always allowed. Refused with a ValueError naming them: configured plants that
+    sends: the theorem of `massprops_env.core.engine.shield` and its proof (in short,
+    lambda |w|^2 <= 2 T; T is constant in a coast and grows by at most |m| |w| per second
+    while firing; and 2 T_k = w_k . H_k <= |w_k| |H_k| at every decision). So the rate limit
+    never ends a shielded episode (up to the RK4 integrator's error, far inside the bound's
+    slack). A coast is always allowed. Refused with a ValueError naming them: configured plants that
     are not provably positive definite, a reset plant outside the configured ones, and a
     world whose disturbance torques alone could pass the limit before t_end.
 
@@ -220,7 +220,7 @@ class SaferEnv(gym.Env):
     bias, scale factor, sensing-axis misalignment, quantization) and its environment
     (Table 6's gravity-gradient, aerodynamic and solar-pressure torques, each constant in a
     random body direction). They are drawn at reset from the episode's generator, after the
-    plant and the noise (`massprops_env.core.errors`). The onboard estimator (and any run on
+    plant and the noise (`massprops_env.core.world.errors`). The onboard estimator (and any run on
     a recording) is given the nominal jets and gyro, as a flight computer is; the recording
     also carries the true jets' commands and the drawn errors. With every error off nothing
     is drawn and the episodes are the idealised ones bit for bit.
@@ -249,8 +249,9 @@ class SaferEnv(gym.Env):
     rank of the posterior information in the calibrated model's parameters (the bounds are
     inf, never NaN, while it is below their count). With
     ``record_episode=True`` the episode's last step also carries ``recording``, a
-    `massprops_env.core.episodes.EpisodeRecording` of all its gyro samples and commands (in the
-    vector env: ``info["final_info"]["recording"]``), so that any estimator can be run on it.
+    `massprops_env.core.engine.episodes.EpisodeRecording` of all its gyro samples and commands
+    (in the vector env: ``info["final_info"]["recording"]``), so that any estimator can be
+    run on it.
 
     The information is tracked by integrating the rates with their sensitivities (the same
     RK4, with fused multiply-adds): the rates then agree with the untracked env's to about
@@ -331,8 +332,10 @@ class SaferEnv(gym.Env):
     def _valid_action(self, action) -> bool:
         """``action_space.contains(action)``, with a fast path for an int of Discrete(n) (the
         same answer: 0 <= action < n)."""
-        if self._discrete_actions and isinstance(action, (int, np.integer)) and not isinstance(
-            action, bool
+        if (
+            self._discrete_actions
+            and isinstance(action, (int, np.integer))
+            and not isinstance(action, bool)
         ):
             return 0 <= action < self._discrete_actions
         return self.action_space.contains(action)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from massprops_env.core.params import MassProperties, check_physical_inertia
+from massprops_env.core.physics.params import MassProperties, check_physical_inertia
 
 PLANT_KEYS = ("name", "inertia", "com")
 _REQUIRED = ("inertia", "com")
@@ -64,12 +64,14 @@ def _plant(entry, index: int, source: str) -> tuple[str, MassProperties]:
     name = entry.get("name") if isinstance(entry, dict) else None
     where = f"{source}: plant {index}" + (f" ({name!r})" if name is not None else "")
     if not isinstance(entry, dict):
-        raise ValueError(f"{where} must be a mapping with keys {', '.join(PLANT_KEYS)}, "
-                         f"got {entry!r}")  # fmt: skip
+        raise ValueError(
+            f"{where} must be a mapping with keys {', '.join(PLANT_KEYS)}, got {entry!r}"
+        )
     unknown = sorted(str(k) for k in entry if k not in PLANT_KEYS)
     if unknown:
-        raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)}; known: "
-                         f"{', '.join(PLANT_KEYS)}")  # fmt: skip
+        raise ValueError(
+            f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(PLANT_KEYS)}"
+        )
     missing = [k for k in _REQUIRED if k not in entry]
     if missing:
         raise ValueError(f"{where}: missing key(s) {', '.join(missing)}")
@@ -98,8 +100,10 @@ def load_named_plants(path: str | Path) -> tuple[tuple[str, MassProperties], ...
     if isinstance(data, dict):
         unknown = sorted(str(k) for k in data if k != "plants")
         if unknown:
-            raise ValueError(f"{source}: unknown top-level key(s) {', '.join(unknown)}; "
-                             "a plant file holds 'plants', a list")  # fmt: skip
+            raise ValueError(
+                f"{source}: unknown top-level key(s) {', '.join(unknown)}; "
+                "a plant file holds 'plants', a list"
+            )
         if "plants" not in data:
             raise ValueError(f"{source}: missing the top-level key 'plants'")
         data = data["plants"]

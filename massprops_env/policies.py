@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from massprops_env.config import EnvConfig
-from massprops_env.core.jet_select import command_to_multidiscrete
-from massprops_env.core.maneuvers import MANEUVERS, Maneuver
-from massprops_env.core.safer import COMMAND_NAMES
+from massprops_env.core.physics.jet_select import command_to_multidiscrete
+from massprops_env.core.physics.maneuvers import MANEUVERS, Maneuver
+from massprops_env.core.physics.safer import COMMAND_NAMES
 
 ELAPSED_INDEX = 6
 """Index of the elapsed fraction in the observation."""

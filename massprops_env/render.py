@@ -34,8 +34,8 @@ import numpy as np
 from gymnasium import logger
 
 from massprops_env.config import EnvConfig
-from massprops_env.core.dynamics import kinetic_energy
-from massprops_env.core.safer import ROTATION_AXES, TRANSLATION_AXES, SaferModel
+from massprops_env.core.physics.dynamics import kinetic_energy
+from massprops_env.core.physics.safer import ROTATION_AXES, TRANSLATION_AXES, SaferModel
 
 FIGSIZE_IN = (8.0, 5.0)
 DPI = 80
@@ -150,9 +150,16 @@ class EpisodeRenderer:
         fig = Figure(figsize=FIGSIZE_IN, dpi=DPI)
         FigureCanvasAgg(fig)
         grid = fig.add_gridspec(
-            3, 2, width_ratios=(1.6, 1.0), left=0.075, right=0.985, bottom=0.155, top=0.87,
-            hspace=0.1, wspace=0.14,
-        )  # fmt: skip
+            3,
+            2,
+            width_ratios=(1.6, 1.0),
+            left=0.075,
+            right=0.985,
+            bottom=0.155,
+            top=0.87,
+            hspace=0.1,
+            wspace=0.14,
+        )
         ax_rates = fig.add_subplot(grid[0, 0])
         ax_fire = fig.add_subplot(grid[1, 0], sharex=ax_rates)
         ax_cond = fig.add_subplot(grid[2, 0], sharex=ax_rates)
@@ -189,9 +196,12 @@ class EpisodeRenderer:
             Patch(color=MINUS_COLOR, label="− fired"),
         ]
         ax_rates.legend(
-            handles=rate_handles, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=7,
+            handles=rate_handles,
+            loc="lower left",
+            bbox_to_anchor=(0.0, 1.0),
+            ncol=7,
             **small_legend,
-        )  # fmt: skip
+        )
 
         # 2. firings: one row per family, + above - (the y axis points down)
         self._bars = PolyCollection([], edgecolors="none", animated=True)
@@ -234,9 +244,12 @@ class EpisodeRenderer:
             handles.append(Line2D([], [], color=EPS_R_COLOR, lw=0.9, label="ε(R)"))
         handles.append(Patch(color=RANK_DEFICIENT_COLOR, label="Φ rank-deficient"))
         ax_cond.legend(
-            handles=handles, loc="upper right", bbox_to_anchor=(1.0, -0.2), ncol=len(handles),
+            handles=handles,
+            loc="upper right",
+            bbox_to_anchor=(1.0, -0.2),
+            ncol=len(handles),
             **small_legend,
-        )  # fmt: skip
+        )
 
         # 4. polhode (the ellipsoid goes in with the first inertia matrix)
         ax_3d.set_box_aspect((1.0, 1.0, 1.0), zoom=1.15)
@@ -259,8 +272,11 @@ class EpisodeRenderer:
                 Line2D([], [], color=FIRING_COLOR, lw=1.0, label="firing"),
                 Line2D([], [], color="black", marker="o", ms=3.5, ls="none", label="now"),
             ],
-            loc="lower center", bbox_to_anchor=(0.8, 0.01), ncol=3, **small_legend,
-        )  # fmt: skip
+            loc="lower center",
+            bbox_to_anchor=(0.8, 0.01),
+            ncol=3,
+            **small_legend,
+        )
 
         self._title = fig.suptitle("", fontsize=9, y=0.985, animated=True)
         self._fig, self._ax_3d, self._ax_cond = fig, ax_3d, ax_cond
@@ -395,9 +411,16 @@ class EpisodeRenderer:
         else:
             canvas.restore_region(self._background)
         for artist in (
-            self._deficient, *self._rate_lines, self._norm_line, self._bars, self._cond_line,
-            *self._eps_lines.values(), *self._paths.values(), self._now, self._title,
-        ):  # fmt: skip
+            self._deficient,
+            *self._rate_lines,
+            self._norm_line,
+            self._bars,
+            self._cond_line,
+            *self._eps_lines.values(),
+            *self._paths.values(),
+            self._now,
+            self._title,
+        ):
             fig.draw_artist(artist)
         self._frame = np.asarray(canvas.buffer_rgba())[..., :3].copy()
         return self._frame

@@ -167,10 +167,13 @@ def make_sb3_vec_env(
     (SB3's convention), as an SB3 VecEnv (``info_keys``, ``time_limit_terminal``: see
     `SaferSB3VecEnv`)."""
     vector_env = gym.make_vec(
-        env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+        env_id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
         autoreset_mode=AutoresetMode.SAME_STEP,
-        **({"info_keys": tuple(info_keys)} if info_keys is not None else {}), **env_kwargs,
-    )  # fmt: skip
+        **({"info_keys": tuple(info_keys)} if info_keys is not None else {}),
+        **env_kwargs,
+    )
     venv = SaferSB3VecEnv(vector_env, info_keys=info_keys, time_limit_terminal=time_limit_terminal)
     if seed is not None:
         venv.seed(seed)

@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from massprops_env.config import EnvConfig, check_keys
-from massprops_env.core.episodes import EpisodeBatch, observation_names
+from massprops_env.core.engine.episodes import EpisodeBatch, observation_names
 from massprops_env.env import RESET_OPTIONS, check_plant_option, make_spaces
 
 

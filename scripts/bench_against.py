@@ -49,8 +49,12 @@ def _bench(source: Path, out: Path) -> tuple[dict, str]:
     env = {**os.environ, "PYTHONPATH": str(source)}
     done = subprocess.run(
         [sys.executable, "-m", "massprops", "bench", "--json", str(out)],
-        cwd=source, env=env, check=True, stdout=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        cwd=source,
+        env=env,
+        check=True,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     return json.loads(out.read_text()), done.stdout
 
 
@@ -64,16 +68,20 @@ def main() -> int:
         before_tree = Path(tmp) / "before"
         subprocess.run(
             ["git", "worktree", "add", "--detach", str(before_tree), args.ref],
-            cwd=ROOT, check=True, capture_output=True,
-        )  # fmt: skip
+            cwd=ROOT,
+            check=True,
+            capture_output=True,
+        )
         try:
             before, _ = _bench(before_tree, Path(tmp) / "before.json")
             after, report = _bench(ROOT, Path(tmp) / "after.json")
         finally:
             subprocess.run(
                 ["git", "worktree", "remove", "--force", str(before_tree)],
-                cwd=ROOT, check=False, capture_output=True,
-            )  # fmt: skip
+                cwd=ROOT,
+                check=False,
+                capture_output=True,
+            )
     width = max(len(label) for _, label in KEYS) + 2
     print(f"{'measurement':<{width}}{args.ref:>12}{'this':>12}{'this / ' + args.ref:>16}")
     for key, label in KEYS:

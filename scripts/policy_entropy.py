@@ -43,8 +43,10 @@ def policy_entropy(run: Path, model_name: str = "final_model.zip") -> dict[str, 
         alive &= ~(terminated | truncated)
         if not alive.any():
             break
-    return {"entropy": float(np.concatenate(entropy).mean()),
-            "top prob": float(np.concatenate(top).mean())}
+    return {
+        "entropy": float(np.concatenate(entropy).mean()),
+        "top prob": float(np.concatenate(top).mean()),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

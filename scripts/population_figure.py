@@ -3,7 +3,7 @@ spans it shows.
 
     python scripts/population_figure.py [--out docs/figures/population.png] [--draws 20000]
 
-Draws plants from `massprops_env.core.population.CrewPopulation` (seed 0) and from the same
+Draws plants from `massprops_env.core.world.population.CrewPopulation` (seed 0) and from the same
 population widened 1.5x (the out-of-range plants), plots each draw's sorted principal
 moments pairwise with Table 2 and the population's certified smallest moment marked, and
 prints each moment's span relative to Table 2's, the largest principal-axis tilt and c.m.
@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from massprops_env.core.population import CrewPopulation, principal_axis_tilt
-from massprops_env.core.safer import TABLE2_COM, TABLE2_INERTIA
+from massprops_env.core.physics.safer import TABLE2_COM, TABLE2_INERTIA
+from massprops_env.core.world.population import CrewPopulation, principal_axis_tilt
 
 
 def draws(population: CrewPopulation, n: int, seed: int = 0):
@@ -62,13 +62,26 @@ def main() -> int:
             moments = results[name][0]
             ax.scatter(moments[:, i], moments[:, j], s=2, color=color, alpha=0.4, linewidths=0)
             ax.scatter([], [], s=20, color=color, label=name)  # the legend's marker
-        ax.scatter(table2[i], table2[j], marker="*", s=180, color="C3", edgecolors="black",
-                   label="Table 2", zorder=3)  # fmt: skip
+        ax.scatter(
+            table2[i],
+            table2[j],
+            marker="*",
+            s=180,
+            color="C3",
+            edgecolors="black",
+            label="Table 2",
+            zorder=3,
+        )
         ax.set_xlabel(f"principal moment {i + 1} (smallest first), kg m$^2$")
         ax.set_ylabel(f"principal moment {j + 1}, kg m$^2$")
         ax.grid(True, alpha=0.3)
-    axes[0].axvline(population.lambda_min, color="C1", lw=1, ls="--",
-                    label=f"certified smallest moment {population.lambda_min:.1f}")  # fmt: skip
+    axes[0].axvline(
+        population.lambda_min,
+        color="C1",
+        lw=1,
+        ls="--",
+        label=f"certified smallest moment {population.lambda_min:.1f}",
+    )
     axes[0].legend(fontsize=7, loc="upper right")
     fig.suptitle(f"SAFER on a suited astronaut: {args.draws} crew members (seed 0)", fontsize=10)
     fig.tight_layout()

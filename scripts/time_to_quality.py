@@ -31,13 +31,15 @@ def main(argv: list[str] | None = None) -> int:
     add_seeds(parser, "100000:200", "held-out plants and noise")
     parser.add_argument("--out", type=Path, required=True, help="folder for the outputs")
     parser.add_argument(
-        "--levels", default=",".join(DEFAULT_LEVELS),
+        "--levels",
+        default=",".join(DEFAULT_LEVELS),
         help=f"policies drawn as levels (default: {','.join(DEFAULT_LEVELS)})",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--generations", default=",".join(map(str, DEFAULT_GENERATIONS)),
+        "--generations",
+        default=",".join(map(str, DEFAULT_GENERATIONS)),
         help="the open-loop curve's generation counts (default: %(default)s)",
-    )  # fmt: skip
+    )
     args = parser.parse_args(argv)
     try:
         generations = tuple(int(g) for g in args.generations.split(","))

@@ -34,23 +34,50 @@ VARIANTS = {
     "flight": (
         "MassProps/SaferInertia-v0",
         {
-            "record_episode": True, "thrust_error": 0.03, "jet_misalignment_deg": 1.0,
-            "gyro_bias_range_deg_s": 0.05, "gyro_scale_error": 0.005,
-            "gyro_misalignment_deg": 0.1, "gyro_quantization_deg_s": 0.01,
-            "gravity_gradient_torque_nm": 7.6e-5, "aero_torque_nm": 7e-4,
+            "record_episode": True,
+            "thrust_error": 0.03,
+            "jet_misalignment_deg": 1.0,
+            "gyro_bias_range_deg_s": 0.05,
+            "gyro_scale_error": 0.005,
+            "gyro_misalignment_deg": 0.1,
+            "gyro_quantization_deg_s": 0.01,
+            "gravity_gradient_torque_nm": 7.6e-5,
+            "aero_torque_nm": 7e-4,
             "solar_torque_nm": 5e-6,
         },
     ),
     "full_flight_information": (
         "MassProps/SaferMassProps-v0",
-        {"record_episode": True, "track_information": True, "thrust_error": 0.03,
-         "gyro_scale_error": 0.005, "aero_torque_nm": 7e-4},
+        {
+            "record_episode": True,
+            "track_information": True,
+            "thrust_error": 0.03,
+            "gyro_scale_error": 0.005,
+            "aero_torque_nm": 7e-4,
+        },
     ),
 }
-INFO_KEYS = ("eps_I", "eps_R", "cond", "crlb_I", "crlb_R", "estimate", "estimate_sd",
-             "jet_seconds_used", "peak_rate_deg_s", "action_mask")  # fmt: skip
-RECORDING_FIELDS = ("measured", "moment_origin", "force", "inertia", "com",
-                    "true_moment_origin", "true_force")  # fmt: skip
+INFO_KEYS = (
+    "eps_I",
+    "eps_R",
+    "cond",
+    "crlb_I",
+    "crlb_R",
+    "estimate",
+    "estimate_sd",
+    "jet_seconds_used",
+    "peak_rate_deg_s",
+    "action_mask",
+)
+RECORDING_FIELDS = (
+    "measured",
+    "moment_origin",
+    "force",
+    "inertia",
+    "com",
+    "true_moment_origin",
+    "true_force",
+)
 
 
 def _feed(h, value) -> None:
@@ -88,9 +115,12 @@ def single(env_id, kwargs, steps=150, seed=3) -> str:
 
 def vector(env_id, kwargs, mode, n=20, steps=130, seed=11) -> str:
     env = gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode,
+        env_id,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=mode,
         **kwargs,
-    )  # fmt: skip
+    )
     h = hashlib.sha256()
     obs, info = env.reset(seed=seed)
     env.action_space.seed(seed)

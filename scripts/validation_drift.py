@@ -17,8 +17,12 @@ import numpy as np
 import yaml
 from run_folders import require_files
 
-SCORED = {None: "eps(I)", "lse": "eps(I)", "information": "Cramér-Rao bound",
-          "posterior": "posterior bound"}
+SCORED = {
+    None: "eps(I)",
+    "lse": "eps(I)",
+    "information": "Cramér-Rao bound",
+    "posterior": "posterior bound",
+}
 
 
 def drift(run: Path) -> dict[str, float | int | str]:
@@ -46,9 +50,11 @@ def main(argv: list[str] | None = None) -> int:
     require_files(parser, args.runs, "evaluations.npz", "config.yaml")
     for run in args.runs:
         row = drift(run)
-        print(f"{run}: {row['validations']} validations of the median {row['scored']}: best "
-              f"{row['best']:.4g} at {row['best steps']:,} steps, last {row['last']:.4g} at "
-              f"{row['last steps']:,}; final / best {row['final / best']:.3f}")
+        print(
+            f"{run}: {row['validations']} validations of the median {row['scored']}: best "
+            f"{row['best']:.4g} at {row['best steps']:,} steps, last {row['last']:.4g} at "
+            f"{row['last steps']:,}; final / best {row['final / best']:.3f}"
+        )
     return 0
 
 

@@ -9,13 +9,27 @@ from pathlib import Path
 
 import pytest
 
-SMOKE_MODULES = frozenset({
-    "core/test_dynamics.py", "core/test_episodes.py", "core/test_estimator.py", "core/test_gyro.py",
-    "core/test_information.py", "core/test_jet_select.py", "core/test_maneuvers.py",
-    "core/test_ml.py", "core/test_params.py", "core/test_plants.py", "core/test_safer.py",
-    "massprops/test_cli.py", "test_config.py", "test_env.py", "test_readme.py",
-    "test_signatures.py", "test_wrappers.py",
-})
+SMOKE_MODULES = frozenset(
+    {
+        "core/physics/test_dynamics.py",
+        "core/engine/test_episodes.py",
+        "core/estimation/test_lse.py",
+        "core/physics/test_gyro.py",
+        "core/information/test_bounds.py",
+        "core/physics/test_jet_select.py",
+        "core/physics/test_maneuvers.py",
+        "core/estimation/test_ml.py",
+        "core/physics/test_params.py",
+        "core/world/test_plants.py",
+        "core/physics/test_safer.py",
+        "massprops/test_cli.py",
+        "test_config.py",
+        "test_env.py",
+        "test_readme.py",
+        "test_signatures.py",
+        "test_wrappers.py",
+    }
+)
 
 TESTS = Path(__file__).resolve().parent
 

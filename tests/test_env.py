@@ -13,9 +13,9 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import massprops_env  # noqa: F401  (registers the ids)
 from massprops_env.config import FULL_ENV_ID, INERTIA_ENV_ID
-from massprops_env.core.estimator import EstimatorSpec, estimate_batch, relative_error
-from massprops_env.core.maneuvers import MANEUVERS
-from massprops_env.core.simulate import simulate_maneuver
+from massprops_env.core.estimation.lse import EstimatorSpec, estimate_batch, relative_error
+from massprops_env.core.physics.maneuvers import MANEUVERS
+from massprops_env.core.physics.simulate import simulate_maneuver
 from massprops_env.policies import scripted_policy
 
 IDS = [INERTIA_ENV_ID, FULL_ENV_ID]
@@ -290,8 +290,8 @@ def _recorded_episode(env_id, policy_name, seed=0, **kwargs):
     ("env_id", "maneuver"), [(INERTIA_ENV_ID, "triple"), (FULL_ENV_ID, "thrusting")]
 )
 def test_the_bound_in_the_info_is_the_cores_bound_of_the_recorded_data(env_id, maneuver):
-    from massprops_env.core.episodes import stack_recordings
-    from massprops_env.core.information import OutputErrorModel, cramer_rao
+    from massprops_env.core.engine.episodes import stack_recordings
+    from massprops_env.core.information.bounds import OutputErrorModel, cramer_rao
 
     env, trace = _recorded_episode(env_id, maneuver, seed=3, track_information=True)
     final = trace[-1][-1]
@@ -311,9 +311,9 @@ def test_the_bound_in_the_info_is_the_cores_bound_of_the_recorded_data(env_id, m
 
 
 def test_a_recorded_episode_gives_the_envs_own_estimate_to_the_batch_estimator():
-    from massprops_env.core.episodes import stack_recordings
-    from massprops_env.core.estimator import EstimatorSpec, estimate_batch
-    from massprops_env.core.safer import moment_about_com
+    from massprops_env.core.engine.episodes import stack_recordings
+    from massprops_env.core.estimation.lse import EstimatorSpec, estimate_batch
+    from massprops_env.core.physics.safer import moment_about_com
 
     _, trace = _recorded_episode(INERTIA_ENV_ID, "triple", seed=5)
     final = trace[-1][-1]
@@ -388,7 +388,7 @@ EXAMPLE_PLANTS = "configs/plants/example.yaml"
 
 
 def test_population_plants_are_the_populations_draws_from_the_seed():
-    from massprops_env.core.population import CrewPopulation
+    from massprops_env.core.world.population import CrewPopulation
 
     env = gym.make(INERTIA_ENV_ID, plant="population")
     for seed in (3, 4):
@@ -404,8 +404,9 @@ def test_population_plants_are_the_populations_draws_from_the_seed():
     # A reset may ask for the population in an env configured otherwise.
     plain = gym.make(INERTIA_ENV_ID)
     plain.reset(seed=4, options={"plant": "population"})
-    np.testing.assert_array_equal(plain.unwrapped.true_plant.inertia,
-                                  env.unwrapped.true_plant.inertia)  # fmt: skip
+    np.testing.assert_array_equal(
+        plain.unwrapped.true_plant.inertia, env.unwrapped.true_plant.inertia
+    )
 
 
 def test_a_plant_file_flies_each_of_its_plants():
@@ -464,14 +465,18 @@ def test_the_shield_changes_nothing_when_it_masks_nothing():
 
 
 def test_the_triple_spin_up_is_shielded_on_the_smallest_crew_member():
-    from massprops_env.core.plants import crew_population
+    from massprops_env.core.world.plants import crew_population
 
     smallest = dict(crew_population().extreme_plants())["smallest-moment"]
     runs = {}
     for shield in (False, True):
         env = gym.make(INERTIA_ENV_ID, plant="population", rate_shield=shield)
-        trace = _rollout(env, scripted_policy("triple", env.unwrapped.config), seed=0,
-                         options={"plant": smallest})  # fmt: skip
+        trace = _rollout(
+            env,
+            scripted_policy("triple", env.unwrapped.config),
+            seed=0,
+            options={"plant": smallest},
+        )
         runs[shield] = trace
     last = runs[True][-1][4]
     coasted = sum(step[4]["shielded"] for step in runs[True])
@@ -497,7 +502,7 @@ def test_bad_shield_input_is_named(tmp_path):
         gym.make(INERTIA_ENV_ID, rate_shield=True, aero_torque_nm=1.0)
     # A reset plant the shield does not cover: the population's smallest member is lighter
     # than the randomized plants the shield was built for.
-    from massprops_env.core.plants import crew_population
+    from massprops_env.core.world.plants import crew_population
 
     smallest = dict(crew_population().extreme_plants())["smallest-moment"]
     env = gym.make(INERTIA_ENV_ID, rate_shield=True)
@@ -514,7 +519,7 @@ def test_a_shielded_env_pickles_with_its_shield():
     for _ in range(10):
         env.step(1)  # spin up to where the shield masks
     twin = pickle.loads(pickle.dumps(env))
-    from massprops_env.core.plants import crew_population
+    from massprops_env.core.world.plants import crew_population
 
     assert twin.unwrapped.engine.shield.envelope.lambda_min == crew_population().lambda_min
     env.action_space.seed(1)

@@ -8,10 +8,10 @@ from gymnasium.utils.env_checker import data_equivalence
 
 import massprops_env  # noqa: F401  (registers the ids)
 from massprops_env.config import FULL_ENV_ID, INERTIA_ENV_ID, error_preset
-from massprops_env.core.calibration import JetFiring, calibration_values
-from massprops_env.core.episodes import stack_recordings
-from massprops_env.core.information import GyroData, OutputErrorModel, posterior
-from massprops_env.core.safer import SaferModel
+from massprops_env.core.engine.episodes import stack_recordings
+from massprops_env.core.information.bounds import GyroData, OutputErrorModel, posterior
+from massprops_env.core.physics.safer import SaferModel
+from massprops_env.core.world.calibration import JetFiring, calibration_values
 from massprops_env.policies import scripted_policy
 
 FLIGHT = error_preset("flight")
@@ -41,9 +41,15 @@ def _batch_posterior(env, recording):
     data = stack_recordings([recording])
     jets = JetFiring.from_commands(model, data.moment_origin, data.force)
     data = GyroData(
-        data.measured, data.moment_origin, data.force, data.com, data.dt, data.noise_sd,
-        n_substeps=data.n_substeps, jets=jets,
-    )  # fmt: skip
+        data.measured,
+        data.moment_origin,
+        data.force,
+        data.com,
+        data.dt,
+        data.noise_sd,
+        n_substeps=data.n_substeps,
+        jets=jets,
+    )
     priors = env.unwrapped.config.calibration_priors()
     calibrated = OutputErrorModel.calibrated(
         priors, jets.jet_names, estimate_com=recording.estimate_com

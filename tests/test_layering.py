@@ -52,8 +52,8 @@ EXTERNAL = {name: _imports(path) for name, path in MODULES.items()}
 
 
 def test_the_scan_sees_the_project():
-    assert {"massprops_env.core.episodes", "agents.train", "massprops.cli"} <= set(MODULES)
-    assert "massprops_env.core.estimator" in GRAPH["massprops_env.core.episodes"]
+    assert {"massprops_env.core.engine.episodes", "agents.train", "massprops.cli"} <= set(MODULES)
+    assert "massprops_env.core.estimation.lse" in GRAPH["massprops_env.core.engine.episodes"]
     assert "agents.rollout" in GRAPH["agents.train"]  # a function-level import
 
 
@@ -64,10 +64,16 @@ def test_no_module_of_the_env_package_imports_agents_or_the_command_line(name):
 
 
 ENV_LIBRARY = {
-    "massprops_env", "massprops_env.config", "massprops_env.env", "massprops_env.vector_env",
-    "massprops_env.sb3", "massprops_env.policies", "massprops_env.render",
-    "massprops_env.plant_files", "massprops_env.wrappers",
-}  # fmt: skip
+    "massprops_env",
+    "massprops_env.config",
+    "massprops_env.env",
+    "massprops_env.vector_env",
+    "massprops_env.sb3",
+    "massprops_env.policies",
+    "massprops_env.render",
+    "massprops_env.plant_files",
+    "massprops_env.wrappers",
+}
 """The env library's modules outside its core: the env, its config, its adapters and
 wrappers, its renderer and its plant-file reader (the reproduction, the benches and the
 command line with its helpers live in ``massprops``)."""
@@ -76,9 +82,10 @@ COMMANDS = ("train", "evaluate", "robustness", "sweep", "reproduce", "bench")
 
 def test_the_env_package_holds_the_env_and_its_core_only():
     outside_core = {
-        m for m in MODULES if m.startswith("massprops_env") and not m.startswith(
-            "massprops_env.core")
-    }  # fmt: skip
+        m
+        for m in MODULES
+        if m.startswith("massprops_env") and not m.startswith("massprops_env.core")
+    }
     assert outside_core <= ENV_LIBRARY, sorted(outside_core - ENV_LIBRARY)
     assert {"massprops.reproduce", "massprops.bench.suite", "massprops.bench.envs"} <= set(MODULES)
 
@@ -105,6 +112,74 @@ def test_the_core_imports_only_the_core_and_numerical_libraries(name):
     assert not outside_core, f"{name} imports {outside_core}"
     libraries = {m.split(".")[0] for m in EXTERNAL[name]} - set(PACKAGES)
     assert not libraries & {"gymnasium", "stable_baselines3", "torch", "yaml", "matplotlib"}
+
+
+ROOMS = {
+    "physics": set(),
+    "world": {"physics"},
+    "information": {"physics", "world"},
+    "estimation": {"physics", "world", "information"},
+    "engine": {"physics", "world", "information", "estimation"},
+}
+"""The core's rooms and the rooms each may import (docs/development.md draws them)."""
+CORE = "massprops_env.core"
+
+
+def _room(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[2] if module.startswith(CORE + ".") and len(parts) > 2 else None
+
+
+def test_every_core_module_lives_in_a_room():
+    loose = sorted(m for m in MODULES if m.startswith(CORE + ".") and _room(m) not in ROOMS)
+    assert not loose, f"core modules outside the rooms {sorted(ROOMS)}: {loose}"
+    assert {_room(m) for m in MODULES if _room(m)} == set(ROOMS)
+
+
+@pytest.mark.parametrize("room", sorted(ROOMS))
+def test_each_room_states_its_job_in_three_lines(room):
+    doc = ast.get_docstring(ast.parse(MODULES[f"{CORE}.{room}"].read_text()))
+    assert doc, f"{CORE}.{room} has no docstring"
+    assert len(doc.strip().splitlines()) <= 3, doc
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if _room(m)))
+def test_a_room_imports_only_the_rooms_below_it(name):
+    room = _room(name)
+    reached = {_room(m) for m in GRAPH[name]} - {None, room}
+    assert reached <= ROOMS[room], f"{name} ({room}) imports {sorted(reached - ROOMS[room])}"
+    assert CORE not in GRAPH[name], f"{name} imports the core package itself"
+
+
+def test_the_room_arrows_are_acyclic_and_the_scan_sees_them():
+    assert _cycle({room: set(below) for room, below in ROOMS.items()}) is None
+    assert "massprops_env.core.world.plants" in GRAPH["massprops_env.core.engine.episodes"]
+
+
+def _private_imports(path: Path) -> list[str]:
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            if node.module.split(".")[0] not in PACKAGES:
+                continue
+            found += [
+                f"{node.module}.{alias.name}"
+                for alias in node.names
+                if alias.name.startswith("_") and not alias.name.startswith("__")
+            ]
+    return found
+
+
+def test_the_private_name_scan_finds_one(tmp_path):
+    source = tmp_path / "m.py"
+    source.write_text("from agents.openloop import _hidden, visible\nfrom os import _exit\n")
+    assert _private_imports(source) == ["agents.openloop._hidden"]
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_no_module_imports_a_private_name_of_another(name):
+    private = _private_imports(MODULES[name])
+    assert not private, f"{name} imports private names {private}: make them public or move them"
 
 
 def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -169,8 +244,11 @@ def test_importing_the_env_package_changes_no_environment_variable():
 def _loaded_after(code: str) -> set[str]:
     done = subprocess.run(
         [sys.executable, "-c", code + "; import sys; print(' '.join(sorted(sys.modules)))"],
-        capture_output=True, text=True, timeout=300, cwd=ROOT,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert done.returncode == 0, done.stderr
     return set(done.stdout.split())
 
@@ -178,8 +256,11 @@ def _loaded_after(code: str) -> set[str]:
 def test_the_readme_commands_need_no_ray(tmp_path):
     """Ray (sweeps, evaluate --ray, RLlib) loads only when asked for: not by the env
     package, the evaluation or a whole ``massprops train`` with the SB3 trainer."""
-    assert not {m for m in _loaded_after("import massprops_env, agents.evaluate") if
-                m.split(".")[0] == "ray"}  # fmt: skip
+    assert not {
+        m
+        for m in _loaded_after("import massprops_env, agents.evaluate")
+        if m.split(".")[0] == "ray"
+    }
     run = tmp_path / "run"
     code = (
         "from massprops.commands.train import main; main(['--total-timesteps', '512', "
@@ -195,6 +276,9 @@ def test_every_package_of_the_project_ships_in_the_wheel():
     tomllib = pytest.importorskip("tomllib")
     setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(setuptools["packages"])
-    found = {_module_name(path.parent / "__init__.py") for package in PACKAGES
-             for path in (ROOT / package).rglob("__init__.py")}  # fmt: skip
+    found = {
+        _module_name(path.parent / "__init__.py")
+        for package in PACKAGES
+        for path in (ROOT / package).rglob("__init__.py")
+    }
     assert found <= listed, sorted(found - listed)

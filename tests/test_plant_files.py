@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from massprops_env.config import CONFIG_DIR
-from massprops_env.core.params import MassProperties
-from massprops_env.core.population import CrewPopulation
-from massprops_env.core.safer import TABLE2_COM, TABLE2_INERTIA
+from massprops_env.core.physics.params import MassProperties
+from massprops_env.core.physics.safer import TABLE2_COM, TABLE2_INERTIA
+from massprops_env.core.world.population import CrewPopulation
 from massprops_env.plant_files import load_named_plants, load_plants
 
 EXAMPLE = CONFIG_DIR / "plants" / "example.yaml"

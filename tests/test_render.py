@@ -16,9 +16,9 @@ from gymnasium.utils.env_checker import check_env
 
 import massprops_env
 from massprops_env import render
-from massprops_env.core.dynamics import angular_momentum, kinetic_energy, propagate
-from massprops_env.core.jet_select import command_to_multidiscrete
-from massprops_env.core.safer import COMMAND_NAMES, TABLE2_INERTIA
+from massprops_env.core.physics.dynamics import angular_momentum, kinetic_energy, propagate
+from massprops_env.core.physics.jet_select import command_to_multidiscrete
+from massprops_env.core.physics.safer import COMMAND_NAMES, TABLE2_INERTIA
 from massprops_env.render import EpisodeRenderer, energy_ellipsoid, normalized_rates
 
 ROLL, MINUS_ROLL, COAST = (COMMAND_NAMES.index(c) for c in ("+roll", "-roll", "coast"))

@@ -1,5 +1,5 @@
 """No function of the env library takes more than `MAX_POSITIONAL` positional parameters:
-state travels in named groups (`massprops_env.core.episodes`' kernel groups, the estimator's
+state travels in named groups (`massprops_env.core.engine.episodes`' kernel groups, the estimator's
 and the ML's), not in long positional lists kept in step by hand."""
 
 import ast

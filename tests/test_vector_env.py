@@ -28,13 +28,19 @@ FLIGHT_ERRORS = {
 
 def _pair(env_id, n, mode=AutoresetMode.SAME_STEP, **kwargs):
     native = gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode,
+        env_id,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=mode,
         **kwargs,
-    )  # fmt: skip
+    )
     reference = gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode},
+        env_id,
+        num_envs=n,
+        vectorization_mode="sync",
+        vector_kwargs={"autoreset_mode": mode},
         **kwargs,
-    )  # fmt: skip
+    )
     return native, reference
 
 
@@ -47,11 +53,22 @@ def _pair(env_id, n, mode=AutoresetMode.SAME_STEP, **kwargs):
         {"action_mode": "multidiscrete", "observe_estimator": True},
         {"estimator": "bias_compensated", "jet_budget": 12.0},
         {"track_information": True, "record_episode": True, **FLIGHT_ERRORS},
-        {"plant": "population", "rate_shield": True, "jet_budget": 200.0,
-         "rate_limit_deg_s": 20.0, "action_mode": "multidiscrete", **FLIGHT_ERRORS},
+        {
+            "plant": "population",
+            "rate_shield": True,
+            "jet_budget": 200.0,
+            "rate_limit_deg_s": 20.0,
+            "action_mode": "multidiscrete",
+            **FLIGHT_ERRORS,
+        },
     ],
-    ids=["default", "multidiscrete", "bias_compensated", "information_recorded_flight",
-         "shielded_population_flight"],
+    ids=[
+        "default",
+        "multidiscrete",
+        "bias_compensated",
+        "information_recorded_flight",
+        "shielded_population_flight",
+    ],
 )
 def test_native_vector_env_equals_n_single_envs_through_autoresets(mode, env_id, kwargs):
     n = 20  # above the parallel threshold, so the multi-threaded kernel is the one compared
@@ -117,9 +134,11 @@ def test_next_step_autoreset_equals_gymnasiums_sync_vector_env(env_id):
         env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode="NextStep"
     )
     reference = gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="sync",
+        env_id,
+        num_envs=n,
+        vectorization_mode="sync",
         vector_kwargs={"autoreset_mode": AutoresetMode.NEXT_STEP},
-    )  # fmt: skip
+    )
     assert native.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     _assert_same_steps(native, reference, seed=7, steps=150)  # reset steps in between
 
@@ -282,9 +301,7 @@ def test_info_keys_builds_only_the_info_asked_for_and_steps_the_same():
     """Training asks for no info (info_keys=()): the same observations, rewards and ends,
     the final observations still there, and no info arrays built; a subset builds that."""
     full = SaferVectorEnv(num_envs=4, episode_duration=5.0, autoreset_mode="SameStep")
-    bare = SaferVectorEnv(
-        num_envs=4, episode_duration=5.0, autoreset_mode="SameStep", info_keys=()
-    )
+    bare = SaferVectorEnv(num_envs=4, episode_duration=5.0, autoreset_mode="SameStep", info_keys=())
     some = SaferVectorEnv(num_envs=4, episode_duration=5.0, info_keys=("eps_I",))
     for env in (full, bare, some):
         env.reset(seed=9)
@@ -293,8 +310,10 @@ def test_info_keys_builds_only_the_info_asked_for_and_steps_the_same():
         a, b = full.step(actions), bare.step(actions)
         for x, y in zip(a[:4], b[:4], strict=True):
             np.testing.assert_array_equal(x, y)
-    assert b[3].all() and not {k for k in b[4] if not k.endswith("final_obs")} - {"final_info",
-                                                                                "_final_info"}
+    assert b[3].all() and not {k for k in b[4] if not k.endswith("final_obs")} - {
+        "final_info",
+        "_final_info",
+    }
     np.testing.assert_array_equal(np.stack(b[4]["final_obs"]), np.stack(a[4]["final_obs"]))
     info = some.step(actions)[4]
     assert set(info) == {"eps_I", "_eps_I"}
@@ -306,7 +325,7 @@ def test_info_keys_builds_only_the_info_asked_for_and_steps_the_same():
 
 
 def _extreme_plants():
-    from massprops_env.core.plants import crew_population
+    from massprops_env.core.world.plants import crew_population
 
     return [plant for _, plant in crew_population().extreme_plants()]
 
@@ -318,12 +337,22 @@ def test_two_thousand_random_action_episodes_on_the_extreme_plants_never_pass_th
     extremes = _extreme_plants()
     n = 2000
     plants = [extremes[i % len(extremes)] for i in range(n)]
-    world = {"thrust_error": 0.03, "jet_misalignment_deg": 1.0, "aero_torque_nm": 7e-4,
-             "gravity_gradient_torque_nm": 7.6e-5}  # fmt: skip
+    world = {
+        "thrust_error": 0.03,
+        "jet_misalignment_deg": 1.0,
+        "aero_torque_nm": 7e-4,
+        "gravity_gradient_torque_nm": 7.6e-5,
+    }
     outcome = {}
     for shield in (True, False):
-        env = SaferVectorEnv(num_envs=n, plant="population", rate_shield=shield, jet_budget=120.0,
-                             autoreset_mode="SameStep", **world)  # fmt: skip
+        env = SaferVectorEnv(
+            num_envs=n,
+            plant="population",
+            rate_shield=shield,
+            jet_budget=120.0,
+            autoreset_mode="SameStep",
+            **world,
+        )
         env.reset(seed=0, options={"plant": plants})
         env.action_space.seed(0)
         violated, peak, shielded = np.zeros(n, dtype=bool), np.zeros(n), 0
@@ -332,10 +361,12 @@ def test_two_thousand_random_action_episodes_on_the_extreme_plants_never_pass_th
             last = info["final_info"] if (terminated | truncated).any() else info
             ended = terminated | truncated
             violated |= terminated
-            peak = np.maximum(peak, np.where(ended, last["peak_rate_deg_s"],
-                                             info["peak_rate_deg_s"]))  # fmt: skip
-            shielded += int(np.sum(np.where(ended, last.get("shielded", 0),
-                                            info.get("shielded", 0))))  # fmt: skip
+            peak = np.maximum(
+                peak, np.where(ended, last["peak_rate_deg_s"], info["peak_rate_deg_s"])
+            )
+            shielded += int(
+                np.sum(np.where(ended, last.get("shielded", 0), info.get("shielded", 0)))
+            )
         outcome[shield] = violated.sum(), peak.max(), shielded
     violations, peak, shielded = outcome[True]
     assert violations == 0 and peak <= 60.0
@@ -377,11 +408,20 @@ def test_maskable_ppo_trains_on_the_shielded_env_and_never_sends_a_masked_action
             return True
 
     # A 15 deg/s limit and a large budget: the shield masks often, from the first episode.
-    venv = VecMonitor(make_sb3_vec_env(INERTIA_ENV_ID, 4, seed=0, plant="population",
-                                       rate_shield=True, rate_limit_deg_s=15.0,
-                                       jet_budget=200.0))  # fmt: skip
-    model = MaskablePPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0,
-                        device="cpu")  # fmt: skip
+    venv = VecMonitor(
+        make_sb3_vec_env(
+            INERTIA_ENV_ID,
+            4,
+            seed=0,
+            plant="population",
+            rate_shield=True,
+            rate_limit_deg_s=15.0,
+            jet_budget=200.0,
+        )
+    )
+    model = MaskablePPO(
+        "MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu"
+    )
     model.learn(total_timesteps=512, callback=Count())
     assert model.num_timesteps >= 512
     assert Count.masked_entries > 0  # the masks restricted the agent

@@ -31,9 +31,14 @@ def run(args, cwd: Path, timeout: float = 1200, env: dict | None = None, check: 
     environment = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "RAY_ADDRESS")}
     environment.update(env or {})
     result = subprocess.run(
-        [str(a) for a in args], cwd=cwd, env=environment, capture_output=True, text=True,
-        timeout=timeout, stdin=subprocess.DEVNULL,
-    )  # fmt: skip
+        [str(a) for a in args],
+        cwd=cwd,
+        env=environment,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        stdin=subprocess.DEVNULL,
+    )
     if check:
         assert result.returncode == 0, (
             f"{' '.join(map(str, args))} exited {result.returncode}\n"
@@ -55,8 +60,10 @@ def source_copy(target: Path) -> Path:
     build writes its ``build/`` and ``*.egg-info`` there and not into the checkout."""
     listed = subprocess.run(
         ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-        cwd=ROOT, capture_output=True, text=True,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     if listed.returncode == 0:
         for name in filter(None, listed.stdout.split("\0")):
             source = ROOT / name
@@ -65,11 +72,13 @@ def source_copy(target: Path) -> Path:
                 shutil.copy2(source, target / name)
     else:  # not a git checkout (an unpacked sdist, say)
         shutil.copytree(
-            ROOT, target, dirs_exist_ok=True,
+            ROOT,
+            target,
+            dirs_exist_ok=True,
             ignore=shutil.ignore_patterns(
                 ".git", "runs", "build", "dist", "site", "*.egg-info", "__pycache__", ".ci"
             ),
-        )  # fmt: skip
+        )
     return target
 
 
@@ -92,16 +101,21 @@ def fresh_venv(path: Path) -> Path:
 def pip_install(bin_dir: Path, requirement: str, cwd: Path) -> None:
     run(
         [bin_dir / "python", "-m", "pip", "install", "-q", "-c", CONSTRAINTS, requirement],
-        cwd=cwd, timeout=1800,
-    )  # fmt: skip
+        cwd=cwd,
+        timeout=1800,
+    )
 
 
 def assert_installed_outside_checkout(python: Path, venv: Path, cwd: Path) -> None:
     out = run(
-        [python, "-c", "import agents, massprops, massprops_env\n"
-         "for m in (agents, massprops, massprops_env): print(m.__file__)"],
+        [
+            python,
+            "-c",
+            "import agents, massprops, massprops_env\n"
+            "for m in (agents, massprops, massprops_env): print(m.__file__)",
+        ],
         cwd=cwd,
-    ).stdout.split()  # fmt: skip
+    ).stdout.split()
     assert len(out) == 3
     for path in map(Path, out):
         assert path.resolve().is_relative_to(venv.resolve()), path
@@ -121,17 +135,47 @@ def test_wheel_with_train_and_ray_runs_the_commands(wheel, tmp_path):
 
     assert run([massprops, "--version"], cwd=work).stdout.strip() == f"massprops {__version__}"
 
-    timed("train", [massprops, "train", "--total-timesteps", "20000", "--evaluate", "triple",
-          "--eval-seeds", "100000:20", "--out", work / "run", "--quiet"], cwd=work)  # fmt: skip
+    timed(
+        "train",
+        [
+            massprops,
+            "train",
+            "--total-timesteps",
+            "20000",
+            "--evaluate",
+            "triple",
+            "--eval-seeds",
+            "100000:20",
+            "--out",
+            work / "run",
+            "--quiet",
+        ],
+        cwd=work,
+    )
     for name in ("final_model.zip", "config.yaml", "summary.json", "command.txt"):
         assert (work / "run" / name).is_file(), name
     assert json.loads((work / "run" / "summary.json").read_text())["timesteps"] >= 20000
 
     # the flight world's errors come from the installed presets; two cheap estimators (the
     # wheel's files are under test here, not the estimators)
-    timed("robustness", [massprops, "robustness", "triple", "--sources", "clean,flight",
-          "--seeds", "0:4", "--estimators", "lse,lse_bias", "--out", work / "rob", "--quiet"],
-          cwd=work)  # fmt: skip
+    timed(
+        "robustness",
+        [
+            massprops,
+            "robustness",
+            "triple",
+            "--sources",
+            "clean,flight",
+            "--seeds",
+            "0:4",
+            "--estimators",
+            "lse,lse_bias",
+            "--out",
+            work / "rob",
+            "--quiet",
+        ],
+        cwd=work,
+    )
     for name in ("robustness.json", "robustness.md", "heatmap.png"):
         assert (work / "rob" / name).is_file(), name
     text = (work / "rob" / "robustness.md").read_text()
@@ -142,10 +186,13 @@ def test_wheel_with_train_and_ray_runs_the_commands(wheel, tmp_path):
         assert (work / "sweep" / name).is_file(), name
 
     printed = run(
-        [bin_dir / "python", "-c",
-         "from massprops_env.config import load_env_config; print(load_env_config('flight'))"],
+        [
+            bin_dir / "python",
+            "-c",
+            "from massprops_env.config import load_env_config; print(load_env_config('flight'))",
+        ],
         cwd=work,
-    ).stdout  # fmt: skip
+    ).stdout
     assert "MassProps/SaferInertia-v0" in printed and "thrust_error" in printed
 
 
@@ -165,14 +212,17 @@ def test_base_wheel_makes_the_env_without_torch(wheel, tmp_path):
     assert not names & {"torch", "stable-baselines3", "tensorboard", "ray"}, names
 
     printed = run(
-        [python, "-c",
-         "import gymnasium as gym, massprops_env\n"
-         "env = gym.make('MassProps/SaferInertia-v0')\n"
-         "obs, info = env.reset(seed=0)\n"
-         "for _ in range(5):\n"
-         "    obs, reward, terminated, truncated, info = env.step(7)\n"
-         "print(massprops_env.__file__, obs.shape, info['jet_seconds_used'])"],
+        [
+            python,
+            "-c",
+            "import gymnasium as gym, massprops_env\n"
+            "env = gym.make('MassProps/SaferInertia-v0')\n"
+            "obs, info = env.reset(seed=0)\n"
+            "for _ in range(5):\n"
+            "    obs, reward, terminated, truncated, info = env.step(7)\n"
+            "print(massprops_env.__file__, obs.shape, info['jet_seconds_used'])",
+        ],
         cwd=work,
-    ).stdout.split()  # fmt: skip
+    ).stdout.split()
     assert Path(printed[0]).resolve().is_relative_to(venv.resolve())
     assert printed[1:] == ["(8,)", "5.0"]

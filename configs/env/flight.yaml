@@ -1,5 +1,5 @@
 # Plausible errors of the real jetpack: a 1990s quartz rate-gyro package and SAFER's cold-gas
-# jets. Each error is drawn per episode, uniform within its bound (massprops_env/core/errors.py);
+# jets. Each error is drawn per episode, uniform within its bound (massprops_env/core/world/errors.py);
 # the estimators are given only the nominal jets and gyro. The single-source presets
 # (thrust_error.yaml ... solar_pressure.yaml) hold each of these values alone.
 env_id: MassProps/SaferInertia-v0

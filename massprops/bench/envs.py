@@ -21,8 +21,8 @@ from numba import njit
 import massprops_env  # noqa: F401  (registers the ids)
 from massprops.bench.timing import ENV_ID, MIB, QUICK, Sizes, best_rate, rss_bytes, timing
 from massprops_env.config import EnvConfig
-from massprops_env.core import episodes
-from massprops_env.core.episodes import EpisodeBatch, _restart_body, _step_chunk
+from massprops_env.core.engine import episodes
+from massprops_env.core.engine.episodes import EpisodeBatch, _restart_body, _step_chunk
 
 VECTOR_SIZES = (1, 16, 256, 1024)
 MEMORY_ENVS = 4096
@@ -31,7 +31,7 @@ MEMORY_ENVS = 4096
 @njit(cache=True)
 def _floor_loop(
     rows, initial, consts, tables, body, estimator, estimates, information, truth, record, out
-):  # fmt: skip
+):
     """Step body 0 of a B = 1 engine through ``rows.size`` intervals, one thread, no Python.
 
     The groups are `EpisodeBatch.kernel_groups`; ``rows`` is the whole action sequence. At
@@ -44,9 +44,19 @@ def _floor_loop(
     for i in range(rows.shape[0]):
         row[0] = rows[i]
         _step_chunk(
-            0, 1, row, consts, tables, body, estimator, estimates, information, truth, record,
+            0,
+            1,
+            row,
+            consts,
+            tables,
+            body,
+            estimator,
+            estimates,
+            information,
+            truth,
+            record,
             out,
-        )  # fmt: skip
+        )
         if out.flags[0, 0] or out.flags[0, 1]:
             completed += 1
             _restart_body(
@@ -101,9 +111,12 @@ def bench_single(sizes: Sizes, seed: int) -> dict[str, Any]:
 def _make_vector(n: int, **kwargs):
     # SAME_STEP: what training runs (stable-baselines3's convention)
     return gym.make_vec(
-        ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode="SameStep",
+        ENV_ID,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode="SameStep",
         **kwargs,
-    )  # fmt: skip
+    )
 
 
 def bench_vector(

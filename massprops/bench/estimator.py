@@ -12,8 +12,7 @@ from numba import njit
 
 from massprops.bench.timing import Sizes, best_rate
 from massprops_env.config import EnvConfig
-from massprops_env.core.dynamics import rk4_sample
-from massprops_env.core.estimator import (
+from massprops_env.core.estimation.lse import (
     EstimatorBatch,
     EstimatorSpec,
     RowData,
@@ -25,8 +24,9 @@ from massprops_env.core.estimator import (
     solve_body,
     solve_settings,
 )
-from massprops_env.core.maneuvers import MANEUVERS
-from massprops_env.core.simulate import simulate_maneuver
+from massprops_env.core.physics.dynamics import rk4_sample
+from massprops_env.core.physics.maneuvers import MANEUVERS
+from massprops_env.core.physics.simulate import simulate_maneuver
 
 
 @njit(cache=True)
@@ -53,9 +53,11 @@ def _estimator_loop(data, start, intervals, solve, rows, layout, solving, state,
             state.r_aug[0, :, :] = 0.0
             state.n_rows[0] = 0
         one = RowData(
-            data.measured[i : i + 1], data.moment[i : i + 1], data.force[i : i + 1],
+            data.measured[i : i + 1],
+            data.moment[i : i + 1],
+            data.force[i : i + 1],
             data.in_window[i : i + 1],
-        )  # fmt: skip
+        )
         _update_body(one, rows, layout, state, 0, history)
         if solve:
             total += solve_body(
@@ -188,8 +190,8 @@ def _timed_fit(fit, repeats: int) -> dict[str, Any]:
 def bench_ml(sizes: Sizes, seed: int) -> dict[str, Any]:
     """ms per maximum-likelihood fit of one 60 s triple spin-up (noise seed ``seed``, the
     nominal plant): `core.ml.estimate` whole, its LSE starts included, one body (serial)."""
-    from massprops_env.core.information import GyroData, OutputErrorModel
-    from massprops_env.core.ml import estimate
+    from massprops_env.core.estimation.ml import estimate
+    from massprops_env.core.information.bounds import GyroData, OutputErrorModel
 
     model = EnvConfig().episode_params().model
     record = simulate_maneuver(
@@ -207,21 +209,29 @@ def bench_map(sizes: Sizes, seed: int) -> dict[str, Any]:
     from agents.evaluate import make_policy
     from agents.rollout import rollout
     from massprops_env.config import INERTIA_ENV_ID, error_preset
-    from massprops_env.core import map as map_estimator
-    from massprops_env.core.calibration import JetFiring, Priors
-    from massprops_env.core.episodes import stack_recordings
-    from massprops_env.core.information import GyroData
+    from massprops_env.core.engine.episodes import stack_recordings
+    from massprops_env.core.estimation import map as map_estimator
+    from massprops_env.core.information.bounds import GyroData
+    from massprops_env.core.world.calibration import JetFiring, Priors
     from massprops_env.vector_env import SaferVectorEnv
 
     kwargs = {**error_preset("flight"), "plant": "nominal", "record_episode": True}
     env = SaferVectorEnv(num_envs=1, autoreset_mode="SameStep", **kwargs)
-    recorded = stack_recordings(rollout(make_policy("triple", INERTIA_ENV_ID, kwargs), env,
-                                        seed=seed).recordings)  # fmt: skip
-    jets = JetFiring.from_commands(env.config.episode_params().model, recorded.moment_origin,
-                                   recorded.force)  # fmt: skip
+    recorded = stack_recordings(
+        rollout(make_policy("triple", INERTIA_ENV_ID, kwargs), env, seed=seed).recordings
+    )
+    jets = JetFiring.from_commands(
+        env.config.episode_params().model, recorded.moment_origin, recorded.force
+    )
     data = GyroData(
-        recorded.measured, recorded.moment_origin, recorded.force, recorded.com, recorded.dt,
-        recorded.noise_sd, recorded.n_substeps, jets,
-    )  # fmt: skip
+        recorded.measured,
+        recorded.moment_origin,
+        recorded.force,
+        recorded.com,
+        recorded.dt,
+        recorded.noise_sd,
+        recorded.n_substeps,
+        jets,
+    )
     priors = Priors.from_sources(env.config.error_sources())
     return _timed_fit(lambda: map_estimator.estimate(data, priors), sizes.micro_repeats)

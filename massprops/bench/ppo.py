@@ -10,7 +10,7 @@ from typing import Any
 import numba
 
 from massprops.bench.timing import Sizes, timing
-from massprops_env.core import episodes
+from massprops_env.core.engine import episodes
 
 
 def bench_ppo(sizes: Sizes, train_config: str | None = None) -> dict[str, Any]:

@@ -15,10 +15,10 @@ from numba import njit
 import massprops_env  # noqa: F401  (registers the ids)
 from massprops.bench.timing import ENV_ID, Sizes, best_rate
 from massprops_env.config import EnvConfig
-from massprops_env.core.dynamics import matrix_entries, rk4_rates
-from massprops_env.core.episodes import EpisodeBatch
-from massprops_env.core.estimator import COND_CAP, RANK_TOL
-from massprops_env.core.safer import MAX_JETS_PER_CYCLE
+from massprops_env.core.engine.episodes import EpisodeBatch
+from massprops_env.core.estimation.lse import COND_CAP, RANK_TOL
+from massprops_env.core.physics.dynamics import matrix_entries, rk4_rates
+from massprops_env.core.physics.safer import MAX_JETS_PER_CYCLE
 from massprops_env.policies import scripted_policy
 
 REFERENCE_RTOL = 1e-6

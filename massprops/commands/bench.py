@@ -28,10 +28,11 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     )
     parser.add_argument("--skip-ppo", action="store_true", help="leave out the PPO measurement")
     parser.add_argument(
-        "--train-config", metavar="NAME|FILE",
+        "--train-config",
+        metavar="NAME|FILE",
         help="the training config whose recipe the PPO measurement runs: a name of "
         "configs/train/ or a YAML file (default: default)",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--seed", type=int, default=0, help="seed of actions and plants (default 0)"
     )
@@ -63,9 +64,12 @@ def main(argv: list[str] | None = None, prog: str = "massprops bench") -> int:
     from massprops.bench.suite import format_report, run_bench
 
     results = run_bench(
-        quick=args.quick, skip_ppo=args.skip_ppo, seed=args.seed, quiet=args.quiet,
+        quick=args.quick,
+        skip_ppo=args.skip_ppo,
+        seed=args.seed,
+        quiet=args.quiet,
         train_config=args.train_config,
-    )  # fmt: skip
+    )
     print(format_report(results))
     if args.json is not None:
         try:

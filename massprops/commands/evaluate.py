@@ -89,9 +89,17 @@ def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int
     try:
         with Progress("evaluate", "policies", quiet=args.quiet) as progress:
             summary = evaluate_and_report(
-                args.policies, env_id, env_kwargs, args.seeds, args.out, args.processes,
-                estimators, ray_address, progress, priors=args.priors,
-            )  # fmt: skip
+                args.policies,
+                env_id,
+                env_kwargs,
+                args.seeds,
+                args.out,
+                args.processes,
+                estimators,
+                ray_address,
+                progress,
+                priors=args.priors,
+            )
     except ValueError as error:
         parser.error(str(error))
     print(format_table(summary))

@@ -56,40 +56,49 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     add_env_arguments(parser, "the trained policies', else the inertia env")
     add_plant_arguments(parser)
     parser.add_argument(
-        "--sources", metavar="NAMES",
+        "--sources",
+        metavar="NAMES",
         help=f"error worlds, comma-separated (default: all: {', '.join(SOURCES)})",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--estimators", metavar="NAMES",
+        "--estimators",
+        metavar="NAMES",
         help=f"estimators, comma-separated (default: {', '.join(DEFAULT_ESTIMATORS)})",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--seeds", type=seed_range, metavar="START:COUNT",
+        "--seeds",
+        type=seed_range,
+        metavar="START:COUNT",
         help="held-out plants, noise and error seeds START .. START+COUNT-1; a bare COUNT "
         f"means 0:COUNT (default: {DEFAULT_SEEDS})",
-    )  # fmt: skip
+    )
     add_out(
         parser,
         "the run folder: every finished job as it ends, then robustness.json, robustness.md "
         "and heatmap.png (default: runs/robustness-<time>)",
     )
     parser.add_argument(
-        "--resume", type=Path, metavar="DIR",
+        "--resume",
+        type=Path,
+        metavar="DIR",
         help="continue the interrupted run in DIR with its settings, skipping finished jobs",
-    )  # fmt: skip
+    )
     add_json(parser, "also write the summary (the rows) as JSON here")
     add_priors(parser)
     add_processes(parser, "run the jobs")
     add_ray(parser, "every job (a policy in a world)")
     parser.add_argument(
-        "--from-json", type=Path, metavar="PATH",
+        "--from-json",
+        type=Path,
+        metavar="PATH",
         help="print the tables of a saved summary (--json, or a run's robustness.json) "
         "instead of running (with --out: write its outputs there)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--pairs", metavar="POLICY:ESTIMATOR,...",
+        "--pairs",
+        metavar="POLICY:ESTIMATOR,...",
         help="print only these policy x estimator rows (default: all)",
-    )  # fmt: skip
+    )
     add_quiet(parser)
     add_deprecated(parser, "--markdown", "--out DIR (DIR/robustness.md)", "markdown", type=Path)
     add_deprecated(parser, "--plot", "--out DIR (DIR/heatmap.png)", "plot", type=Path)
@@ -124,17 +133,22 @@ def _settings(parser, args, stored: dict | None):
     else:
         seeds = tuple(stored["seeds"]) if stored else seed_range(DEFAULT_SEEDS)
     env_given = (
-        args.env_id is not None or args.env_config is not None or args.env_kwarg
-        or args.plants is not None or args.rate_shield is not None
-    )  # fmt: skip
+        args.env_id is not None
+        or args.env_config is not None
+        or args.env_kwarg
+        or args.plants is not None
+        or args.rate_shield is not None
+    )
     if stored is not None and not env_given:
         env_id, env_kwargs = stored["env_id"], stored["env_kwargs"]
     else:
         trained = next((c for c in map(run_env_config, specs) if c is not None), None)
         env_id, env_kwargs = resolve_env(
-            parser, args, trained[0] if trained else INERTIA_ENV_ID,
+            parser,
+            args,
+            trained[0] if trained else INERTIA_ENV_ID,
             trained[1] if trained else None,
-        )  # fmt: skip
+        )
     return specs, env_id, env_kwargs, sources, estimators, seeds
 
 
@@ -214,11 +228,20 @@ def main(argv: list[str] | None = None, prog: str = "massprops robustness") -> i
             progress.note(f"run folder {out} (an interrupted run continues with --resume {out})")
             try:
                 summary = run_robustness(
-                    specs, env_id, sources, estimators, seeds, args.processes,
-                    env_kwargs=env_kwargs, out_dir=out, resume=args.resume is not None,
-                    ray_address=ray_address, progress=progress, note=progress.note,
+                    specs,
+                    env_id,
+                    sources,
+                    estimators,
+                    seeds,
+                    args.processes,
+                    env_kwargs=env_kwargs,
+                    out_dir=out,
+                    resume=args.resume is not None,
+                    ray_address=ray_address,
+                    progress=progress,
+                    note=progress.note,
                     priors=priors,
-                )  # fmt: skip
+                )
             except ValueError as error:
                 parser.error(str(error))
             except KeyboardInterrupt:

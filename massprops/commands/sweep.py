@@ -31,20 +31,27 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         "(mean, SD, min, max) and its ratio to the triple spin-up's.",
     )
     parser.add_argument(
-        "sweep", nargs="?",
+        "sweep",
+        nargs="?",
         help="sweep YAML (a bare name such as smoke or seeds is one of configs/sweep/); "
         "with --resume DIR, the sweep that folder holds",
-    )  # fmt: skip
+    )
     add_out(parser, "the sweep folder (default: runs/sweeps/<the sweep's name>)")
     parser.add_argument(
-        "--resume", nargs="?", const=BARE_RESUME, type=Path, metavar="DIR",
+        "--resume",
+        nargs="?",
+        const=BARE_RESUME,
+        type=Path,
+        metavar="DIR",
         help="continue the interrupted sweep in DIR: finished trials stay, interrupted ones "
         "continue from their last checkpoint",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--address", type=ray_address, metavar="HOST:PORT",
+        "--address",
+        type=ray_address,
+        metavar="HOST:PORT",
         help="a running Ray cluster to join (default: RAY_ADDRESS, else a local Ray)",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--cpus-per-trial",
         type=float,
@@ -53,8 +60,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     )
     add_json(parser, "also write the summary as JSON")
     add_quiet(parser)
-    add_deprecated(parser, "--storage", "--out DIR (the sweep folder itself)", "storage",
-                   type=Path)  # fmt: skip
+    add_deprecated(parser, "--storage", "--out DIR (the sweep folder itself)", "storage", type=Path)
     return parser
 
 
@@ -130,10 +136,14 @@ def main(argv: list[str] | None = None, prog: str = "massprops sweep") -> int:
     if stopped:
         print(f"{stopped} trials were stopped early by the scheduler (not in the statistics)")
     if summary["interrupted_trials"] or missing:
-        print(f"{summary['interrupted_trials'] or missing} trials did not finish; "
-              f"continue with --resume {folder}")  # fmt: skip
-    print(f"wrote {folder}/results.json, .csv, .md, curves.png" + (
-        ", best.yaml" if summary["best_point"] is not None else ""))  # fmt: skip
+        print(
+            f"{summary['interrupted_trials'] or missing} trials did not finish; "
+            f"continue with --resume {folder}"
+        )
+    print(
+        f"wrote {folder}/results.json, .csv, .md, curves.png"
+        + (", best.yaml" if summary["best_point"] is not None else "")
+    )
     if args.json is not None:
         args.json.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     return 0

@@ -39,39 +39,52 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         "compare it with the paper's triple spin-up and the other baselines on held-out plants.",
     )
     parser.add_argument(
-        "config", nargs="?", default="default",
+        "config",
+        nargs="?",
+        default="default",
         help="training YAML (default: default, i.e. configs/train/default.yaml; a bare name "
         "is one of configs/train/)",
-    )  # fmt: skip
+    )
     parser.add_argument("--total-timesteps", type=positive_int, help="override total_timesteps")
     parser.add_argument("--seed", type=non_negative_int, help="override seed")
     parser.add_argument("--n-envs", type=positive_int, help="override n_envs")
     add_env_arguments(parser, "the config's env_id")
     add_out(parser, "the run folder (default: runs/<config>-<time>)")
     parser.add_argument(
-        "--resume", type=Path, metavar="PATH",
+        "--resume",
+        type=Path,
+        metavar="PATH",
         help="continue from a model .zip or a run folder (its final model, else its newest "
         "checkpoint): its validation history and best model carry over",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--trainer", choices=("sb3", "rllib"), default="sb3",
+        "--trainer",
+        choices=("sb3", "rllib"),
+        default="sb3",
         help="stable-baselines3's PPO (default) or RLlib's (needs the rllib extra, in its own "
         "virtual environment)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--env-runners", type=non_negative_int, default=0, metavar="N",
+        "--env-runners",
+        type=non_negative_int,
+        default=0,
+        metavar="N",
         help="RLlib only: remote env runners sampling in parallel (default 0: sample in this "
         "process)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--address", type=ray_address, metavar="HOST:PORT",
+        "--address",
+        type=ray_address,
+        metavar="HOST:PORT",
         help="RLlib only: the Ray cluster to train on (default: RAY_ADDRESS, else local Ray)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--evaluate", default=DEFAULT_COMPARISON, metavar="POLICIES",
+        "--evaluate",
+        default=DEFAULT_COMPARISON,
+        metavar="POLICIES",
         help="after training, compare the trained policy with these on held-out plants "
         "(comma-separated, '' for none; default: %(default)s)",
-    )  # fmt: skip
+    )
     add_seeds(parser, "100000:200", "held-out plants of that comparison", flag="--eval-seeds")
     add_processes(parser, "run that comparison")
     add_json(parser, "also write the training summary and the comparison's as JSON")
@@ -166,8 +179,9 @@ def main(argv: list[str] | None = None, prog: str = "massprops train") -> int:
 
             limit = 60.0 * config.time_limit_minutes if config.time_limit_minutes > 0 else None
             with Progress("train", "steps", quiet=args.quiet, time_limit=limit) as progress:
-                summary = train(config, run_dir, command=command, resume=args.resume,
-                                progress=progress)  # fmt: skip
+                summary = train(
+                    config, run_dir, command=command, resume=args.resume, progress=progress
+                )
     except ValueError as error:
         parser.error(str(error))
     print(
@@ -180,9 +194,14 @@ def main(argv: list[str] | None = None, prog: str = "massprops train") -> int:
 
         with Progress("evaluate", "policies", quiet=args.quiet) as progress:
             evaluation = evaluate_and_report(
-                [str(run_dir), *compare], config.env_id, config.env_kwargs, args.eval_seeds,
-                out_dir=run_dir / "evaluation", processes=args.processes, progress=progress,
-            )  # fmt: skip
+                [str(run_dir), *compare],
+                config.env_id,
+                config.env_kwargs,
+                args.eval_seeds,
+                out_dir=run_dir / "evaluation",
+                processes=args.processes,
+                progress=progress,
+            )
         print(format_table(evaluation))
         folder = run_dir / "evaluation"
         print(f"wrote {folder}/evaluation.json, .csv, .md, eps_box.png, episode.png")

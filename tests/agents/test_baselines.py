@@ -204,9 +204,13 @@ def test_full_env_smoke_both_baselines():
 
 def test_multidiscrete_plans_and_greedy():
     plan = optimize_openloop(
-        INERTIA_ENV_ID, {"action_mode": "multidiscrete"}, n_plants=2, population=4,
-        generations=2, elite=2,
-    )  # fmt: skip
+        INERTIA_ENV_ID,
+        {"action_mode": "multidiscrete"},
+        n_plants=2,
+        population=4,
+        generations=2,
+        elite=2,
+    )
     assert plan.actions.shape == (60, 6)
     assert plan.actions.max() <= 2
     env = _env(INERTIA_ENV_ID, 2, action_mode="multidiscrete", episode_duration=20.0)
@@ -308,9 +312,11 @@ def test_oed_posterior_optimizes_the_posterior_bound_under_the_calibration_prior
         optimize_openloop(INERTIA_ENV_ID, {}, objective="crlb", priors="flight", **TINY)
     with pytest.raises(ValueError, match="follows the posterior"):
         evaluate_sequences(
-            _env(INERTIA_ENV_ID, 4, track_information=True), seeds,
-            np.zeros((4, 60), dtype=np.int64), objective="posterior",
-        )  # fmt: skip
+            _env(INERTIA_ENV_ID, 4, track_information=True),
+            seeds,
+            np.zeros((4, 60), dtype=np.int64),
+            objective="posterior",
+        )
 
 
 def test_greedy_crlb_plans_for_the_fisher_information_and_gets_a_lower_bound():
@@ -352,43 +358,63 @@ def test_greedy_posterior_plans_for_the_posterior_bound_of_the_flight_world():
     again = rollout(make_baseline("greedy_posterior", INERTIA_ENV_ID, flight), env, HELD_OUT)
     np.testing.assert_array_equal(again.posterior_I, planned.posterior_I)
     # In the clean world it plans for the flight preset's priors, or for those it is given.
-    clean = rollout(make_baseline("greedy_posterior", INERTIA_ENV_ID, {}),
-                    _env(INERTIA_ENV_ID, 2), seed=HELD_OUT)  # fmt: skip
+    clean = rollout(
+        make_baseline("greedy_posterior", INERTIA_ENV_ID, {}),
+        _env(INERTIA_ENV_ID, 2),
+        seed=HELD_OUT,
+    )
     assert clean.jet_seconds.min() > 0
     with pytest.raises(ValueError, match="only the posterior planner takes priors"):
         GreedyPolicy(priors="flight")
     with pytest.raises(ValueError, match="priors='clean': unknown error preset"):
         GreedyPolicy(information="posterior", priors="clean")
     with pytest.raises(ValueError, match="nonzero prior"):
-        rollout(GreedyPolicy(information="posterior", priors="paper"), _env(INERTIA_ENV_ID, 1),
-                seed=HELD_OUT)  # fmt: skip
+        rollout(
+            GreedyPolicy(information="posterior", priors="paper"),
+            _env(INERTIA_ENV_ID, 1),
+            seed=HELD_OUT,
+        )
 
 
 # ------------------------------------------------------------------ the crew population, shielded
 
-SHIELDED_POPULATION = {"plant": "population", "rate_shield": True, "rate_limit_deg_s": 20.0,
-                       "jet_budget": 120.0}  # fmt: skip
+SHIELDED_POPULATION = {
+    "plant": "population",
+    "rate_shield": True,
+    "rate_limit_deg_s": 20.0,
+    "jet_budget": 120.0,
+}
 """A 20 deg/s limit: the shield coasts many commands on the population's lighter members."""
 
 
 def test_oed_optimizes_on_shielded_population_plants_and_learns_the_shields_coasts():
     from agents.baselines import evaluate_sequences
 
-    plan = make_baseline("oed", INERTIA_ENV_ID, SHIELDED_POPULATION, n_plants=3, population=8,
-                         generations=3, elite=2, initial_coast_prob=0.3).plan  # fmt: skip
+    plan = make_baseline(
+        "oed",
+        INERTIA_ENV_ID,
+        SHIELDED_POPULATION,
+        n_plants=3,
+        population=8,
+        generations=3,
+        elite=2,
+        initial_coast_prob=0.3,
+    ).plan
     assert plan.env_kwargs["plant"] == "population" and plan.env_kwargs["rate_shield"]
     # Replayed on its training plants: the same score, and no command the shield coasts on
     # every one of them is left in the plan (those became coasts), though some it coasts on
     # some plants: the plants differ, one plan serves them all.
     env = _env(INERTIA_ENV_ID, 3, track_information=True, **SHIELDED_POPULATION)
     shielded = np.zeros((3, env.config.max_episode_steps), dtype=bool)
-    scores = evaluate_sequences(env, plan.plant_seeds, np.repeat(plan.actions[None], 3, axis=0),
-                                0.95, "crlb", shielded)  # fmt: skip
+    scores = evaluate_sequences(
+        env, plan.plant_seeds, np.repeat(plan.actions[None], 3, axis=0), 0.95, "crlb", shielded
+    )
     assert np.median(scores) == plan.objective
     assert not shielded.all(axis=0).any()
     assert (plan.actions > 0).any()
-    held_out = rollout(OpenLoopPolicy(plan), _env(INERTIA_ENV_ID, 8, **SHIELDED_POPULATION),
-                       seed=HELD_OUT)  # fmt: skip
+    held_out = rollout(
+        OpenLoopPolicy(plan), _env(INERTIA_ENV_ID, 8, **SHIELDED_POPULATION), seed=HELD_OUT
+    )
     assert not held_out.rate_violation.any() and held_out.peak_rate_deg_s.max() <= 20.0
     assert held_out.shielded_actions.sum() > 0  # other plants, other coasts
 
@@ -402,6 +428,7 @@ def test_greedy_crlb_keeps_to_the_shields_mask_on_population_plants():
     assert result.shielded_actions.sum() == 0 and not result.rate_violation.any()
     assert result.jet_seconds.max() > 0
     # Planning on the nominal model alone, the same planner passes the limit on some of them.
-    plain = rollout(policy, _env(INERTIA_ENV_ID, 6, **{**kwargs, "rate_shield": False}),
-                    seed=HELD_OUT)  # fmt: skip
+    plain = rollout(
+        policy, _env(INERTIA_ENV_ID, 6, **{**kwargs, "rate_shield": False}), seed=HELD_OUT
+    )
     assert plain.rate_violation.any()

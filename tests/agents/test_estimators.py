@@ -20,9 +20,15 @@ from massprops_env.config import ENV_DEFAULTS, FULL_ENV_ID, INERTIA_ENV_ID
 
 INERTIA = ENV_DEFAULTS[INERTIA_ENV_ID].as_kwargs()
 ESTIMATOR_KEYS = {
-    "eps_I_median", "eps_I_rms", "eps_I_p90", "eps_R_median", "eps_R_rms",
-    "eps_I_over_crlb_rms", "eps_R_over_crlb_rms", "converged_fraction",
-}  # fmt: skip
+    "eps_I_median",
+    "eps_I_rms",
+    "eps_I_p90",
+    "eps_R_median",
+    "eps_R_rms",
+    "eps_I_over_crlb_rms",
+    "eps_R_over_crlb_rms",
+    "converged_fraction",
+}
 
 
 @pytest.fixture(scope="module")
@@ -65,9 +71,12 @@ def test_summary_has_the_information_keys_and_no_infinity(inertia_results):
 
 def test_full_env_reports_the_com_too():
     results = evaluate_policies(
-        ["thrusting"], FULL_ENV_ID, ENV_DEFAULTS[FULL_ENV_ID].as_kwargs(), (100000, 4),
+        ["thrusting"],
+        FULL_ENV_ID,
+        ENV_DEFAULTS[FULL_ENV_ID].as_kwargs(),
+        (100000, 4),
         estimators=("ml",),
-    )  # fmt: skip
+    )
     summary = summarize(results, FULL_ENV_ID, (100000, 4))
     thrusting = summary["policies"]["thrusting"]
     assert thrusting["crlb_R_median"] > 0 and thrusting["estimators"]["ml"]["eps_R_median"] > 0
@@ -161,13 +170,11 @@ def test_scores_of_an_episode_that_fired_nothing_are_defined():
 
 
 # ------------------------------------------------- today's estimators, bit for bit
-VERSION_0_1 = (
-    Path(__file__).resolve().parent.parent / "data" / "estimators_v0_1.json"
-)
+VERSION_0_1 = Path(__file__).resolve().parent.parent / "data" / "estimators_v0_1.json"
 
 
 def _flight_cases():
-    from massprops_env.core.maneuvers import MANEUVERS
+    from massprops_env.core.physics.maneuvers import MANEUVERS
     from tests.core.flight_data import FLIGHT, fly_with_errors
 
     return {
@@ -202,7 +209,7 @@ def test_the_estimators_give_the_numbers_of_version_0_1(case):
 
 # ------------------------------------------------- map, with the world's priors or any
 def _flight_recordings(name: str, count: int, **kwargs):
-    from massprops_env.core.maneuvers import MANEUVERS
+    from massprops_env.core.physics.maneuvers import MANEUVERS
     from tests.core.flight_data import FLIGHT, fly_with_errors
 
     return [fly_with_errors(MANEUVERS[name], 200 + s, FLIGHT, **kwargs) for s in range(count)]
@@ -247,7 +254,7 @@ def test_map_in_the_full_env_reports_the_com_bound():
 def test_flight_priors_in_the_clean_world():
     """A flight computer that assumes its hardware spec where the hardware is perfect: map
     with the flight priors on clean data still converges, near its (larger) bound."""
-    from massprops_env.core.maneuvers import MANEUVERS
+    from massprops_env.core.physics.maneuvers import MANEUVERS
     from tests.core.flight_data import fly_with_errors
 
     recordings = [fly_with_errors(MANEUVERS["triple"], 300 + s) for s in range(3)]

@@ -1,6 +1,5 @@
 """Evaluation: same plants and noise for every policy, the env's numbers, outputs, CLI errors."""
 
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -77,9 +76,13 @@ def test_progress_is_reported_per_policy_in_every_mode():
     assert calls == [(0, 3, ""), (1, 3, "single"), (2, 3, "coast"), (3, 3, "triple")]
     calls.clear()
     parallel = evaluate_policies(
-        ["single", "coast"], INERTIA_ENV_ID, INERTIA, (3, 2), processes=2,
+        ["single", "coast"],
+        INERTIA_ENV_ID,
+        INERTIA,
+        (3, 2),
+        processes=2,
         progress=lambda *a: calls.append(a),
-    )  # fmt: skip
+    )
     assert [c[0] for c in calls] == [0, 1, 2, 3] and {c[2] for c in calls[1:]} == set(results)
     assert list(parallel) == list(results)  # in the order asked, whatever order they finish
 
@@ -95,8 +98,9 @@ def test_a_plant_file_gives_env_i_its_plant_i_mod_k():
     from massprops_env.vector_env import SaferVectorEnv
 
     plants = load_plants(EXAMPLE_PLANTS)
-    env = SaferVectorEnv(num_envs=7, plant=EXAMPLE_PLANTS, record_episode=True,
-                         autoreset_mode="SameStep")  # fmt: skip
+    env = SaferVectorEnv(
+        num_envs=7, plant=EXAMPLE_PLANTS, record_episode=True, autoreset_mode="SameStep"
+    )
     for i, plant in enumerate(evaluation_plants(env)):
         np.testing.assert_array_equal(plant.inertia, plants[i % 3].inertia)
     results = rollout(CoastPolicy(), env, seed=100000)
@@ -112,22 +116,28 @@ def test_the_shield_holds_every_policy_to_the_limit_and_the_tables_count_it():
     kwargs = {**INERTIA, "plant": "population", "rate_limit_deg_s": 30.0}
     seeds = (100000, 8)
     names = ["random", "thrusting"]
-    plain = summarize(evaluate_policies(names, INERTIA_ENV_ID, kwargs, seeds), INERTIA_ENV_ID,
-                      seeds)["policies"]  # fmt: skip
+    plain = summarize(
+        evaluate_policies(names, INERTIA_ENV_ID, kwargs, seeds), INERTIA_ENV_ID, seeds
+    )["policies"]
     shielded = summarize(
         evaluate_policies(names, INERTIA_ENV_ID, {**kwargs, "rate_shield": True}, seeds),
-        INERTIA_ENV_ID, seeds,
-    )["policies"]  # fmt: skip
+        INERTIA_ENV_ID,
+        seeds,
+    )["policies"]
     assert plain["triple"]["rate_violations"] > 0 and plain["triple"]["shielded_actions"] is None
     for name, entry in shielded.items():
         assert entry["rate_violations"] == 0 and entry["peak_rate_deg_s"] <= 30.0, name
     assert shielded["triple"]["shielded_actions"] > 0
     from agents.evaluate import format_table
 
-    table = format_table({"env_id": INERTIA_ENV_ID, "seeds": list(seeds),
-                          "policies": shielded})  # fmt: skip
-    assert "shielded" in table.splitlines()[0] and "shielded" not in format_table(
-        {"env_id": INERTIA_ENV_ID, "seeds": list(seeds), "policies": plain}).splitlines()[0]
+    table = format_table({"env_id": INERTIA_ENV_ID, "seeds": list(seeds), "policies": shielded})
+    assert (
+        "shielded" in table.splitlines()[0]
+        and "shielded"
+        not in format_table(
+            {"env_id": INERTIA_ENV_ID, "seeds": list(seeds), "policies": plain}
+        ).splitlines()[0]
+    )
 
 
 def test_a_policy_may_fly_other_plants_than_it_was_trained_on():
@@ -155,10 +165,15 @@ def _episodes(eps_I):
 
     n = len(eps_I)
     return EpisodeResults(
-        eps_I=np.asarray(eps_I, dtype=float), eps_R=None, cond=np.ones(n),
-        jet_seconds=np.full(n, 30.0), peak_rate_deg_s=np.full(n, 40.0),
-        rate_violation=np.zeros(n, dtype=bool), steps=np.full(n, 60), trace={},
-    )  # fmt: skip
+        eps_I=np.asarray(eps_I, dtype=float),
+        eps_R=None,
+        cond=np.ones(n),
+        jet_seconds=np.full(n, 30.0),
+        peak_rate_deg_s=np.full(n, 40.0),
+        rate_violation=np.zeros(n, dtype=bool),
+        steps=np.full(n, 60),
+        trace={},
+    )
 
 
 def test_the_oracle_column_is_each_median_over_the_oracles():
@@ -198,16 +213,20 @@ def test_the_information_table_gives_the_mls_error_over_the_oracles():
         estimates = {"ml": EstimatorEpisodes(np.full(3, ml), None, np.ones(3, dtype=bool))}
         return PolicyResult(name, episodes, estimates)
 
-    results = {"triple": result("triple", 0.2, 0.02), "oracle": result("oracle", 0.04, 0.008),
-               "greedy": result("greedy", 0.09, 0.012)}  # fmt: skip
+    results = {
+        "triple": result("triple", 0.2, 0.02),
+        "oracle": result("oracle", 0.04, 0.008),
+        "greedy": result("greedy", 0.09, 0.012),
+    }
     summary = summarize(results, INERTIA_ENV_ID, (100000, 3))
     assert summary["policies"]["greedy"]["ml_ratio_to_oracle"] == pytest.approx(1.5)
     assert summary["policies"]["greedy"]["ml_ratio_to_triple"] == pytest.approx(0.6)
     lines = format_information_table(summary).splitlines()
     assert lines[0].endswith("ML ε(I) / triple's  ML ε(I) / oracle's")
     assert next(line for line in lines if line.startswith("greedy")).split()[-2:] == [
-        "0.600", "1.500",
-    ]  # fmt: skip
+        "0.600",
+        "1.500",
+    ]
     del results["oracle"]
     assert "oracle" not in format_information_table(
         summarize(results, INERTIA_ENV_ID, (100000, 3))).splitlines()[0]  # fmt: skip
@@ -226,8 +245,11 @@ def test_evaluating_the_oracle_reports_every_policy_over_it(monkeypatch, tmp_pat
 
     small = oracle.OracleSettings(population=3, generations=1, elite=1, draws=2)
     monkeypatch.setitem(oracle.ORACLE_DEFAULTS, "lse", small)
-    monkeypatch.setattr(oracle, "optimize_openloop", functools.partial(
-        optimize_openloop, n_plants=2, population=6, generations=2, elite=2))  # fmt: skip
+    monkeypatch.setattr(
+        oracle,
+        "optimize_openloop",
+        functools.partial(optimize_openloop, n_plants=2, population=6, generations=2, elite=2),
+    )
     seeds = (100000, 4)
     results = evaluate_policies(["oracle", "single"], INERTIA_ENV_ID, INERTIA, seeds)
     summary = summarize(results, INERTIA_ENV_ID, seeds)
@@ -247,6 +269,11 @@ def test_evaluating_the_oracle_reports_every_policy_over_it(monkeypatch, tmp_pat
 def test_a_world_the_oracle_cannot_fly_is_named_before_any_policy_flies():
     calls = []
     with pytest.raises(ValueError, match=r"thrust_error=0.02: the oracle cannot optimize"):
-        evaluate_policies(["single", "oracle"], INERTIA_ENV_ID, {**INERTIA, "thrust_error": 0.02},
-                          (100000, 2), progress=lambda *a: calls.append(a))  # fmt: skip
+        evaluate_policies(
+            ["single", "oracle"],
+            INERTIA_ENV_ID,
+            {**INERTIA, "thrust_error": 0.02},
+            (100000, 2),
+            progress=lambda *a: calls.append(a),
+        )
     assert calls == []

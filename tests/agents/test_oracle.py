@@ -16,7 +16,7 @@ from agents.oracle import (
 )
 from agents.rollout import rollout
 from massprops_env.config import INERTIA_ENV_ID
-from massprops_env.core.params import MassProperties
+from massprops_env.core.physics.params import MassProperties
 from massprops_env.vector_env import SaferVectorEnv
 
 HELD_OUT = 100_000
@@ -33,8 +33,9 @@ def _plants(n, seed=HELD_OUT):
     """The true plants of ``n`` envs reset with ``seed`` (env i: seed + i)."""
     env = _env(n)
     env.reset(seed=seed)
-    return [MassProperties(env.engine.inertia[i].copy(), env.engine.com[i].copy())
-            for i in range(n)]  # fmt: skip
+    return [
+        MassProperties(env.engine.inertia[i].copy(), env.engine.com[i].copy()) for i in range(n)
+    ]
 
 
 def _own_scores(oracle, timelines, plants, **env_kwargs):
@@ -43,9 +44,13 @@ def _own_scores(oracle, timelines, plants, **env_kwargs):
     n, k = seeds.shape
     env = _env(n * k, **env_kwargs)
     scores = evaluate_sequences(
-        env, seeds.ravel(), np.repeat(timelines, k, axis=0), oracle.settings.rate_margin,
-        oracle.objective, plants=[p for p in plants for _ in range(k)],
-    )  # fmt: skip
+        env,
+        seeds.ravel(),
+        np.repeat(timelines, k, axis=0),
+        oracle.settings.rate_margin,
+        oracle.objective,
+        plants=[p for p in plants for _ in range(k)],
+    )
     return np.median(scores.reshape(n, k), axis=1)
 
 
@@ -64,9 +69,7 @@ def evaluated(warm_plan):
     return oracle, env
 
 
-def test_the_oracle_scores_no_worse_than_the_population_plan_on_every_plant(
-    evaluated, warm_plan
-):
+def test_the_oracle_scores_no_worse_than_the_population_plan_on_every_plant(evaluated, warm_plan):
     oracle, env = evaluated
     plants = _plants(4)
     own = _own_scores(oracle, oracle.plans, plants)
@@ -88,8 +91,7 @@ def test_a_plants_timeline_is_better_on_it_than_another_plants(warm_plan):
     kwargs = {"rate_limit_deg_s": 20.0, "jet_budget": 60.0}
     plan = optimize_openloop(INERTIA_ENV_ID, kwargs, objective="crlb", **PLAN)
     settings = OracleSettings(population=8, generations=3, elite=2, draws=1)
-    oracle = OraclePolicy(INERTIA_ENV_ID, kwargs, objective="crlb", settings=settings,
-                          plan=plan)  # fmt: skip
+    oracle = OraclePolicy(INERTIA_ENV_ID, kwargs, objective="crlb", settings=settings, plan=plan)
     plans = oracle.optimize([heavy, light])
     track = {**kwargs, "track_information": True}
     own = _own_scores(oracle, plans, [heavy, light], **track)
@@ -118,13 +120,12 @@ def test_the_noise_draws_are_disjoint_from_the_evaluation_seeds(evaluated):
     for start, count in ((HELD_OUT, 200), (500_000, 64), (900_000, 16)):  # eval, val, train
         assert not used & set(range(start, start + count))
     assert min(used) == ORACLE_SEED_BASE and max(used) < 2**32  # below the training envs'
-    np.testing.assert_array_equal(noise_seeds(2, 3), [[3_000_000, 3_000_001, 3_000_002],
-                                                      [3_000_003, 3_000_004, 3_000_005]])
+    np.testing.assert_array_equal(
+        noise_seeds(2, 3), [[3_000_000, 3_000_001, 3_000_002], [3_000_003, 3_000_004, 3_000_005]]
+    )
 
 
-def test_the_same_plants_give_the_same_timelines_however_many_are_optimized(
-    evaluated, warm_plan
-):
+def test_the_same_plants_give_the_same_timelines_however_many_are_optimized(evaluated, warm_plan):
     oracle, _ = evaluated
     again = OraclePolicy(INERTIA_ENV_ID, {}, settings=TINY, plan=warm_plan)
     np.testing.assert_array_equal(again.optimize(_plants(4)), oracle.plans)
@@ -147,10 +148,21 @@ def test_act_replays_each_envs_own_timeline(evaluated):
 
 
 def test_the_shielded_oracle_flies_population_plants_within_the_limit():
-    kwargs = {"plant": "population", "rate_shield": True, "rate_limit_deg_s": 20.0,
-              "jet_budget": 120.0}  # fmt: skip
-    oracle = make_baseline("oracle_crlb", INERTIA_ENV_ID, kwargs, population=4, generations=2,
-                           elite=2, plan_options=PLAN)  # fmt: skip
+    kwargs = {
+        "plant": "population",
+        "rate_shield": True,
+        "rate_limit_deg_s": 20.0,
+        "jet_budget": 120.0,
+    }
+    oracle = make_baseline(
+        "oracle_crlb",
+        INERTIA_ENV_ID,
+        kwargs,
+        population=4,
+        generations=2,
+        elite=2,
+        plan_options=PLAN,
+    )
     results = rollout(oracle, _env(3, **kwargs), seed=HELD_OUT)
     assert not results.rate_violation.any() and results.peak_rate_deg_s.max() <= 20.0
     assert (oracle.scores <= oracle.warm_scores).all()
@@ -160,10 +172,19 @@ def test_the_full_env_with_multidiscrete_actions():
     from massprops_env.config import FULL_ENV_ID
 
     kwargs = {"action_mode": "multidiscrete"}
-    oracle = make_baseline("oracle", FULL_ENV_ID, kwargs, population=4, generations=1,
-                           elite=2, draws=2, plan_options=PLAN)  # fmt: skip
-    env = SaferVectorEnv(num_envs=2, autoreset_mode="SameStep",
-                         **resolve_env_kwargs(FULL_ENV_ID, kwargs))  # fmt: skip
+    oracle = make_baseline(
+        "oracle",
+        FULL_ENV_ID,
+        kwargs,
+        population=4,
+        generations=1,
+        elite=2,
+        draws=2,
+        plan_options=PLAN,
+    )
+    env = SaferVectorEnv(
+        num_envs=2, autoreset_mode="SameStep", **resolve_env_kwargs(FULL_ENV_ID, kwargs)
+    )
     results = rollout(oracle, env, seed=HELD_OUT)
     assert oracle.plans.shape == (2, env.config.max_episode_steps, 6)
     assert (oracle.scores <= oracle.warm_scores).all() and results.eps_R is not None
@@ -179,8 +200,7 @@ def test_the_oracles_are_baselines_by_name(warm_plan, tmp_path):
     assert oracle.name == "oracle" and oracle.objective == "lse"
     assert oracle.settings.draws == 3 and oracle.settings.population == OracleSettings().population
     np.testing.assert_array_equal(oracle.plan.actions, warm_plan.actions)
-    bound = make_baseline("oracle_posterior", INERTIA_ENV_ID, {}, plan_options=PLAN,
-                          generations=1)  # fmt: skip
+    bound = make_baseline("oracle_posterior", INERTIA_ENV_ID, {}, plan_options=PLAN, generations=1)
     assert bound.name == "oracle_posterior" and bound.plan.settings["objective"] == "posterior"
     assert bound.settings.draws == 1  # the bounds do not depend on the noise
 

@@ -17,11 +17,28 @@ def test_rl_zoo3_trains_with_the_documented_command(tmp_path):
     # the session (rl_zoo3.gym_patches adds "TimeLimit.truncated" to every info).
     assert importlib.util.find_spec("rl_zoo3"), "rl-zoo3 comes with the test extra: .[test]"
     command = [
-        sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo",
-        "--env", "MassProps/SaferInertia-v0", "--gym-packages", "massprops_env",
-        "-conf", str(ZOO_FILE),
-        "-n", "4096", "--eval-freq", "-1", "-f", str(tmp_path), "--seed", "0", "--n-eval-envs", "1",
-    ]  # fmt: skip
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "ppo",
+        "--env",
+        "MassProps/SaferInertia-v0",
+        "--gym-packages",
+        "massprops_env",
+        "-conf",
+        str(ZOO_FILE),
+        "-n",
+        "4096",
+        "--eval-freq",
+        "-1",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--n-eval-envs",
+        "1",
+    ]
     result = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stderr[-2000:]
     models = list(tmp_path.rglob("MassProps-SaferInertia-v0.zip"))

@@ -58,11 +58,16 @@ def test_the_yaml_means_the_same_to_rllib():
     if ppo.learning_rate_schedule == "linear":  # RLlib's [[timestep, value], ...] schedule
         lr = [[0, ppo.learning_rate], [config.total_timesteps, 0.0]]
     assert (rllib.lr, rllib.gamma, rllib.lambda_, rllib.clip_param) == (
-        lr, ppo.gamma, ppo.gae_lambda, ppo.clip_range
-    )  # fmt: skip
+        lr,
+        ppo.gamma,
+        ppo.gae_lambda,
+        ppo.clip_range,
+    )
     assert (rllib.entropy_coeff, rllib.vf_loss_coeff, rllib.grad_clip) == (
-        ppo.ent_coef, ppo.vf_coef, ppo.max_grad_norm
-    )  # fmt: skip
+        ppo.ent_coef,
+        ppo.vf_coef,
+        ppo.max_grad_norm,
+    )
     assert rllib.minibatch_size == ppo.batch_size and rllib.num_epochs == ppo.n_epochs
     assert rllib.train_batch_size_per_learner == ppo.n_steps * config.n_envs
     assert rllib.num_envs_per_env_runner == config.n_envs and rllib.seed == config.seed
@@ -112,8 +117,21 @@ def test_rllib_trains_the_registered_env_and_evaluate_loads_its_checkpoint(tmp_p
     from massprops_env.vector_env import SaferVectorEnv
 
     run = tmp_path / "run"
-    assert train_main([str(_tiny_config(tmp_path)), "--trainer", "rllib", "--quiet",
-                       "--evaluate", "", "--out", str(run)]) == 0  # fmt: skip
+    assert (
+        train_main(
+            [
+                str(_tiny_config(tmp_path)),
+                "--trainer",
+                "rllib",
+                "--quiet",
+                "--evaluate",
+                "",
+                "--out",
+                str(run),
+            ]
+        )
+        == 0
+    )
     summary = json.loads((run / "summary.json").read_text())
     assert summary["trainer"] == "rllib" and summary["timesteps"] >= 2048
     assert (run / "final_checkpoint" / "rllib_checkpoint.json").exists()

@@ -153,7 +153,11 @@ def test_same_plants_in_every_world():
 
 
 ARGS = (
-    ["triple", "single"], INERTIA_ENV_ID, ("clean", "gyro_bias"), ("lse", "ml_bias"), (100000, 3)
+    ["triple", "single"],
+    INERTIA_ENV_ID,
+    ("clean", "gyro_bias"),
+    ("lse", "ml_bias"),
+    (100000, 3),
 )
 
 
@@ -204,9 +208,14 @@ def test_resume_refuses_other_settings_and_other_folders(tmp_path):
         )
     with pytest.raises(ValueError, match="no robustness run there to resume"):
         run_robustness(
-            ["triple"], INERTIA_ENV_ID, ("clean",), ("lse",), (0, 2), out_dir=tmp_path / "empty",
+            ["triple"],
+            INERTIA_ENV_ID,
+            ("clean",),
+            ("lse",),
+            (0, 2),
+            out_dir=tmp_path / "empty",
             resume=True,
-        )  # fmt: skip
+        )
     other = tmp_path / "sweep"
     other.mkdir()
     (other / "massprops.json").write_text('{"command": "sweep", "settings": {}}')

@@ -94,8 +94,9 @@ def test_no_two_trials_of_the_seed_study_share_a_training_env_stream():
     """configs/sweep/seeds.yaml: five seeds of the default run. Every trial's training envs
     have streams of their own, none of them a plant the validation or the evaluation uses."""
     sweep = load_sweep("seeds")
-    configs = [trial_config(sweep, point, s) for point in expand_points(sweep)
-               for s in range(sweep.seeds)]  # fmt: skip
+    configs = [
+        trial_config(sweep, point, s) for point in expand_points(sweep) for s in range(sweep.seeds)
+    ]
     assert [c.seed for c in configs] == [0, 1, 2, 3, 4]
     assert {c.env_seeding for c in configs} == {"sequence"}
     streams = [training_env_seeds(c.seed, c.n_envs, c.env_seeding) for c in configs]

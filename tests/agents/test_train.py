@@ -224,9 +224,10 @@ def test_env_seeding_is_validated_and_frozen_in_the_run_config():
 
 
 @pytest.mark.parametrize(
-    "path", sorted(Path(__file__).resolve().parents[2].glob("results/*/config.yaml")),
+    "path",
+    sorted(Path(__file__).resolve().parents[2].glob("results/*/config.yaml")),
     ids=lambda p: p.parent.name,
-)  # fmt: skip
+)
 def test_committed_runs_say_how_their_env_seeds_were_drawn(path):
     """The runs trained before the independent streams say "consecutive" (so they can be
     reproduced); the later ones "sequence", and their summary lists the seeds that gives."""

@@ -9,18 +9,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from massprops_env.core.dynamics import propagate
-from massprops_env.core.episodes import EpisodeRecording
-from massprops_env.core.errors import (
+from massprops_env.core.engine.episodes import EpisodeRecording
+from massprops_env.core.physics.dynamics import propagate
+from massprops_env.core.physics.maneuvers import Maneuver
+from massprops_env.core.physics.params import MassProperties
+from massprops_env.core.physics.safer import COMMAND_NAMES, SaferModel, moment_about_com
+from massprops_env.core.world.errors import (
     EpisodeErrors,
     ErrorSources,
     draw_errors,
     quantize,
     true_jet_vectors,
 )
-from massprops_env.core.maneuvers import Maneuver
-from massprops_env.core.params import MassProperties
-from massprops_env.core.safer import COMMAND_NAMES, SaferModel, moment_about_com
 
 MODEL = SaferModel()
 FLIGHT = ErrorSources(
@@ -104,7 +104,7 @@ def errors_from_parameters(model, theta: np.ndarray, safer: SaferModel = MODEL) 
     ``theta`` (n_params,) of the calibrated output-error ``model`` (zero where it has none):
     jet j's force T [(1 + s_j) d_j + a_j1 u_j1 + a_j2 u_j2] as thrust factor and direction,
     G = I + D, the bias b and the torque d."""
-    from massprops_env.core.calibration import perpendicular_basis
+    from massprops_env.core.world.calibration import perpendicular_basis
 
     directions = np.array([jet.direction for jet in safer.jets])
     factor, direction = np.ones(len(safer.jets)), directions.copy()

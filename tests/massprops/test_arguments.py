@@ -39,12 +39,18 @@ def test_ray_addresses_are_told_from_policy_names():
 def test_the_old_ray_address_form_becomes_the_new_one_with_a_warning(capsys):
     parser = argparse.ArgumentParser(prog="massprops evaluate")
     assert split_legacy_ray_address(parser, ["--ray", "triple", "coast"]) == [
-        "--ray", "triple", "coast",
-    ]  # fmt: skip
+        "--ray",
+        "triple",
+        "coast",
+    ]
     assert capsys.readouterr().err == ""
     assert split_legacy_ray_address(parser, ["a", "--ray", "head:6379", "b"]) == [
-        "a", "--ray", "--address", "head:6379", "b",
-    ]  # fmt: skip
+        "a",
+        "--ray",
+        "--address",
+        "head:6379",
+        "b",
+    ]
     assert split_legacy_ray_address(parser, ["--ray=auto"]) == ["--ray", "--address", "auto"]
     err = capsys.readouterr().err
     assert err.count("massprops evaluate: warning: --ray ADDRESS is deprecated") == 2
@@ -90,19 +96,20 @@ def test_the_recorded_command_holds_paths_relative_to_the_working_directory(tmp_
     monkeypatch.chdir(tmp_path)
     inside, outside = tmp_path / "runs" / "a", Path("/elsewhere/runs/b")
     text = command_line(
-        "massprops train", ["default", "--out", str(inside), f"--json={inside}/s.json",
-                            "--resume", str(outside)],
-    )  # fmt: skip
+        "massprops train",
+        ["default", "--out", str(inside), f"--json={inside}/s.json", "--resume", str(outside)],
+    )
     assert text == (
         "massprops train default --out runs/a --json=runs/a/s.json --resume /elsewhere/runs/b"
     )
 
 
 def test_the_plants_flag_sets_the_plant_and_the_spread_over_the_env_kwargs():
-    assert plants_choice("population").kwargs() == {"plant": "population",
-                                                    "population_spread": 1.0}  # fmt: skip
-    assert plants_choice("population:1.5").kwargs() == {"plant": "population",
-                                                        "population_spread": 1.5}  # fmt: skip
+    assert plants_choice("population").kwargs() == {"plant": "population", "population_spread": 1.0}
+    assert plants_choice("population:1.5").kwargs() == {
+        "plant": "population",
+        "population_spread": 1.5,
+    }
     assert plants_choice("nominal").kwargs() == {"plant": "nominal"}
     assert plants_choice("configs/plants/example.yaml").plant == "configs/plants/example.yaml"
     for bad in ("population:x", "population:0.9", "populaton"):
@@ -111,12 +118,14 @@ def test_the_plants_flag_sets_the_plant_and_the_spread_over_the_env_kwargs():
     parser = argparse.ArgumentParser(prog="demo")
     add_env_arguments(parser, "the inertia env")
     add_plant_arguments(parser)
-    args = parser.parse_args(["--env-kwarg", "plant=nominal", "--plants", "population:2",
-                              "--rate-shield"])  # fmt: skip
+    args = parser.parse_args(
+        ["--env-kwarg", "plant=nominal", "--plants", "population:2", "--rate-shield"]
+    )
     _, kwargs = resolve_env(parser, args, "MassProps/SaferInertia-v0", {"rate_shield": False})
     assert kwargs["plant"] == "population" and kwargs["population_spread"] == 2.0
     assert kwargs["rate_shield"] is True  # the flag over the base
     args = parser.parse_args(["--no-rate-shield"])
-    _, kwargs = resolve_env(parser, args, "MassProps/SaferInertia-v0",
-                            {"rate_shield": True, "plant": "population"})  # fmt: skip
+    _, kwargs = resolve_env(
+        parser, args, "MassProps/SaferInertia-v0", {"rate_shield": True, "plant": "population"}
+    )
     assert kwargs["rate_shield"] is False and kwargs["plant"] == "population"

@@ -61,6 +61,9 @@ def test_every_subcommand_has_its_help(name, capsys):
 def test_python_dash_m_massprops_is_the_command():
     done = subprocess.run(
         [sys.executable, "-m", "massprops", "--version"],
-        capture_output=True, text=True, timeout=60, cwd=REPO,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=REPO,
+    )
     assert done.returncode == 0 and done.stdout.startswith("massprops ")

@@ -4,8 +4,8 @@ import numpy as np
 
 from massprops.bench import envs
 from massprops_env.config import EnvConfig
-from massprops_env.core.episodes import EpisodeBatch
-from massprops_env.core.maneuvers import MANEUVERS
+from massprops_env.core.engine.episodes import EpisodeBatch
+from massprops_env.core.physics.maneuvers import MANEUVERS
 
 
 def test_compiled_floor_loop_steps_exactly_as_the_engine():

@@ -2,9 +2,9 @@
 
 from massprops.bench import estimator
 from massprops_env.config import EnvConfig
-from massprops_env.core.estimator import relative_error
-from massprops_env.core.params import inertia_to_theta
-from massprops_env.core.safer import TABLE2_INERTIA
+from massprops_env.core.estimation.lse import relative_error
+from massprops_env.core.physics.params import inertia_to_theta
+from massprops_env.core.physics.safer import TABLE2_INERTIA
 
 TABLE2_THETA = inertia_to_theta(TABLE2_INERTIA)
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from massprops.bench import reference
-from massprops_env.core.estimator import relative_error
-from massprops_env.core.maneuvers import MANEUVERS
-from massprops_env.core.params import inertia_to_theta
-from massprops_env.core.safer import TABLE2_INERTIA
+from massprops_env.core.estimation.lse import relative_error
+from massprops_env.core.physics.maneuvers import MANEUVERS
+from massprops_env.core.physics.params import inertia_to_theta
+from massprops_env.core.physics.safer import TABLE2_INERTIA
 
 TABLE2_THETA = inertia_to_theta(TABLE2_INERTIA)
 
@@ -29,8 +29,8 @@ def test_reference_agrees_with_the_core_on_a_noise_free_triple_spin_up():
 def test_the_reference_kernel_does_the_work_it_names():
     """50 samples x 2 RK4 substeps and the chi(w) Gram per step, restarting at rest every 60
     steps: its checksum equals the same work done by the core's batch propagator and numpy."""
-    from massprops_env.core.dynamics import propagate
-    from massprops_env.core.safer import TABLE2_INERTIA
+    from massprops_env.core.physics.dynamics import propagate
+    from massprops_env.core.physics.safer import TABLE2_INERTIA
 
     inertia = TABLE2_INERTIA.copy()
     moments = np.array([[2.9254, 0.0, 0.0], [0.0, 3.0448, 0.1], [-0.5, 0.2, 2.2458]])

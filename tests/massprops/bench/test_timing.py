@@ -4,8 +4,8 @@ import numpy as np
 
 from massprops.bench.timing import timing
 from massprops_env.config import EnvConfig
-from massprops_env.core import episodes
-from massprops_env.core.episodes import EpisodeBatch
+from massprops_env.core.engine import episodes
+from massprops_env.core.engine.episodes import EpisodeBatch
 
 
 def test_timing_restores_what_it_wraps():

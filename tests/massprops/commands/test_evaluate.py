@@ -10,8 +10,18 @@ from massprops.commands.evaluate import main
 
 def test_writes_json_csv_markdown_and_plots_and_shows_progress(tmp_path, capsys):
     out = tmp_path / "eval"
-    code = main(["single", "coast", "--seeds", "100000:6", "--json", str(tmp_path / "r.json"),
-                 "--out", str(out)])  # fmt: skip
+    code = main(
+        [
+            "single",
+            "coast",
+            "--seeds",
+            "100000:6",
+            "--json",
+            str(tmp_path / "r.json"),
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     data = json.loads((tmp_path / "r.json").read_text())
     assert set(data) == {"env_id", "seeds", "policies"}
@@ -38,18 +48,57 @@ def test_quiet_prints_no_progress_and_a_bare_count_means_from_zero(tmp_path, cap
 def test_env_config_and_env_kwarg_set_the_env(tmp_path, capsys):
     preset = tmp_path / "env.yaml"
     preset.write_text("env_id: MassProps/SaferInertia-v0\nenv_kwargs:\n  jet_budget: 20.0\n")
-    assert main(["single", "--seeds", "0:2", "--env-config", str(preset), "--quiet",
-                 "--json", str(tmp_path / "file.json")]) == 0  # fmt: skip
-    assert main(["single", "--seeds", "0:2", "--env-kwarg", "jet_budget=20", "--quiet",
-                 "--json", str(tmp_path / "kwarg.json")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "single",
+                "--seeds",
+                "0:2",
+                "--env-config",
+                str(preset),
+                "--quiet",
+                "--json",
+                str(tmp_path / "file.json"),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "single",
+                "--seeds",
+                "0:2",
+                "--env-kwarg",
+                "jet_budget=20",
+                "--quiet",
+                "--json",
+                str(tmp_path / "kwarg.json"),
+            ]
+        )
+        == 0
+    )
     assert main(["single", "--seeds", "0:2", "--quiet", "--json", str(tmp_path / "d.json")]) == 0
     by_file, by_kwarg, default = (
         json.loads((tmp_path / f"{name}.json").read_text()) for name in ("file", "kwarg", "d")
     )
     assert by_file == by_kwarg and by_file != default
     # a shipped name: Table 2's plant instead of randomized ones
-    assert main(["single", "--seeds", "0:2", "--env-config", "nominal", "--quiet",
-                 "--json", str(tmp_path / "nominal.json")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "single",
+                "--seeds",
+                "0:2",
+                "--env-config",
+                "nominal",
+                "--quiet",
+                "--json",
+                str(tmp_path / "nominal.json"),
+            ]
+        )
+        == 0
+    )
     assert json.loads((tmp_path / "nominal.json").read_text()) != default
 
 
@@ -64,9 +113,11 @@ def test_ray_is_a_switch_so_the_next_word_is_a_policy(capsys):
 
 
 def test_the_old_ray_address_is_a_deprecated_alias_and_a_dead_address_fails_first(capsys):
-    for argv in (["single", "--seeds", "0:2", "--ray", "127.0.0.1:1"],
-                 ["single", "--seeds", "0:2", "--ray", "--address", "127.0.0.1:1"],
-                 ["single", "--seeds", "0:2", "--ray=127.0.0.1:1"]):  # fmt: skip
+    for argv in (
+        ["single", "--seeds", "0:2", "--ray", "127.0.0.1:1"],
+        ["single", "--seeds", "0:2", "--ray", "--address", "127.0.0.1:1"],
+        ["single", "--seeds", "0:2", "--ray=127.0.0.1:1"],
+    ):
         with pytest.raises(SystemExit) as exit_info:
             main(argv)
         assert exit_info.value.code == 2
@@ -95,8 +146,16 @@ def test_ray_tasks_give_the_numbers_of_processes_digit_for_digit(tmp_path, monke
     import ray
 
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
-    common = ["results/inertia", "single", "greedy", "--seeds", "100000:6",
-              "--estimators", "lse,ml", "--quiet"]  # fmt: skip
+    common = [
+        "results/inertia",
+        "single",
+        "greedy",
+        "--seeds",
+        "100000:6",
+        "--estimators",
+        "lse,ml",
+        "--quiet",
+    ]
     assert main([*common, "--processes", "2", "--json", str(tmp_path / "processes.json")]) == 0
     try:
         assert main([*common, "--ray", "--json", str(tmp_path / "ray.json")]) == 0
@@ -120,8 +179,10 @@ def test_ray_tasks_give_the_numbers_of_processes_digit_for_digit(tmp_path, monke
         (["triple", "--env-config", "fligth"], "did you mean 'flight'"),
         (["triple", "--env-config", "no/such.yaml"], "does not exist"),
         (["triple", "--priors", "fligth"], "--priors: unknown error preset 'fligth' (did you"),
-        (["triple", "--env-config", "flight", "--env-id", "MassProps/SaferMassProps-v0"],
-         "disagree"),
+        (
+            ["triple", "--env-config", "flight", "--env-id", "MassProps/SaferMassProps-v0"],
+            "disagree",
+        ),
         (["triple", "--processes", "0"], "--processes"),
         (["triple", "--address", "127.0.0.1:1"], "add --ray"),
         (["triple", "--ray", "--address", "nowhere"], "expected HOST:PORT"),
@@ -147,17 +208,58 @@ def test_two_policies_of_the_same_name_are_refused(tmp_path, capsys):
 
 def test_plants_and_the_rate_shield_by_flag(tmp_path, capsys):
     plants = "configs/plants/example.yaml"
-    assert main(["single", "--seeds", "0:3", "--plants", plants, "--rate-shield", "--quiet",
-                 "--json", str(tmp_path / "file.json")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "single",
+                "--seeds",
+                "0:3",
+                "--plants",
+                plants,
+                "--rate-shield",
+                "--quiet",
+                "--json",
+                str(tmp_path / "file.json"),
+            ]
+        )
+        == 0
+    )
     policies = json.loads((tmp_path / "file.json").read_text())["policies"]
     assert all(p["shielded_actions"] is not None for p in policies.values())
     assert "shielded" in capsys.readouterr().out
-    assert main(["single", "--seeds", "0:3", "--plants", "population:1.5", "--quiet",
-                 "--json", str(tmp_path / "wide.json")]) == 0  # fmt: skip
-    assert main(["single", "--seeds", "0:3", "--plants", "population", "--quiet",
-                 "--json", str(tmp_path / "population.json")]) == 0  # fmt: skip
-    wide, population = (json.loads((tmp_path / f"{n}.json").read_text())["policies"]
-                        for n in ("wide", "population"))  # fmt: skip
+    assert (
+        main(
+            [
+                "single",
+                "--seeds",
+                "0:3",
+                "--plants",
+                "population:1.5",
+                "--quiet",
+                "--json",
+                str(tmp_path / "wide.json"),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "single",
+                "--seeds",
+                "0:3",
+                "--plants",
+                "population",
+                "--quiet",
+                "--json",
+                str(tmp_path / "population.json"),
+            ]
+        )
+        == 0
+    )
+    wide, population = (
+        json.loads((tmp_path / f"{n}.json").read_text())["policies"] for n in ("wide", "population")
+    )
     assert wide["single"]["shielded_actions"] is None
     assert wide["single"]["eps_I_median"] != population["single"]["eps_I_median"]
 

@@ -15,8 +15,15 @@ import pytest
 from massprops.commands.robustness import main
 
 REPO = Path(__file__).resolve().parents[3]
-SMALL = ["triple", "--seeds", "100000:3", "--sources", "gyro_quantization",
-         "--estimators", "lse,lse_bias"]  # fmt: skip
+SMALL = [
+    "triple",
+    "--seeds",
+    "100000:3",
+    "--sources",
+    "gyro_quantization",
+    "--estimators",
+    "lse,lse_bias",
+]
 
 
 def test_writes_its_folder_and_shows_progress_then_re_renders_it(tmp_path, capsys):
@@ -50,8 +57,21 @@ def test_writes_its_folder_and_shows_progress_then_re_renders_it(tmp_path, capsy
 
 
 def test_the_old_output_flags_still_write_and_warn(tmp_path, capsys):
-    assert main([*SMALL, "--out", str(tmp_path / "run"), "--quiet", "--markdown",
-                 str(tmp_path / "r.md"), "--plot", str(tmp_path / "r.png")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                *SMALL,
+                "--out",
+                str(tmp_path / "run"),
+                "--quiet",
+                "--markdown",
+                str(tmp_path / "r.md"),
+                "--plot",
+                str(tmp_path / "r.png"),
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     assert "--markdown is deprecated" in err and "--out DIR (DIR/robustness.md)" in err
     assert "--plot is deprecated" in err
@@ -86,8 +106,11 @@ def test_resume_takes_the_settings_of_the_run_and_refuses_others(tmp_path, capsy
             "a folder of 'massprops sweep', not of 'massprops robustness'",
         ),
         (
-            lambda d: (d.mkdir(), (d / "config.yaml").write_text(""),
-                       (d / "command.txt").write_text("")),
+            lambda d: (
+                d.mkdir(),
+                (d / "config.yaml").write_text(""),
+                (d / "command.txt").write_text(""),
+            ),
             "not a run folder of 'massprops robustness'",
         ),
     ],
@@ -137,8 +160,12 @@ def test_a_killed_run_talks_within_30_s_and_resumes_to_the_same_summary(tmp_path
     started = time.monotonic()
     process = subprocess.Popen(
         [sys.executable, "-m", "massprops", "robustness", *argv, "--out", str(out)],
-        cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     lines: list[tuple[float, str]] = []
     reader = threading.Thread(
         target=lambda: lines.extend((time.monotonic() - started, line) for line in process.stderr),
@@ -160,8 +187,9 @@ def test_a_killed_run_talks_within_30_s_and_resumes_to_the_same_summary(tmp_path
     finished = {p.name: p.stat().st_mtime_ns for p in (out / "jobs").glob("*.npz")}
     assert 1 <= len(finished) < 12
     assert main(["--resume", str(out), "--quiet"]) == 0
-    assert {p.name: p.stat().st_mtime_ns for p in (out / "jobs").glob("*.npz")
-            if p.name in finished} == finished  # fmt: skip
+    assert {
+        p.name: p.stat().st_mtime_ns for p in (out / "jobs").glob("*.npz") if p.name in finished
+    } == finished
     assert len(list((out / "jobs").glob("*.npz"))) == 12
     assert main([*argv, "--out", str(tmp_path / "whole"), "--quiet"]) == 0
     resumed = json.loads((out / "robustness.json").read_text())
@@ -173,8 +201,17 @@ def test_ray_tasks_give_the_numbers_of_a_serial_run(tmp_path, monkeypatch, capsy
     import ray
 
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
-    argv = ["triple", "single", "--seeds", "100000:3", "--sources", "gyro_bias",
-            "--estimators", "lse,ml", "--quiet"]  # fmt: skip
+    argv = [
+        "triple",
+        "single",
+        "--seeds",
+        "100000:3",
+        "--sources",
+        "gyro_bias",
+        "--estimators",
+        "lse,ml",
+        "--quiet",
+    ]
     assert main([*argv, "--out", str(tmp_path / "serial")]) == 0
     try:
         assert main([*argv, "--ray", "--out", str(tmp_path / "ray")]) == 0
@@ -189,8 +226,26 @@ def test_ray_tasks_give_the_numbers_of_a_serial_run(tmp_path, monkeypatch, capsy
 def test_plants_and_the_rate_shield_reach_every_world(tmp_path, capsys):
     plants = "configs/plants/example.yaml"
     out = tmp_path / "run"
-    assert main(["triple", "--seeds", "0:3", "--sources", "aero_drag", "--estimators", "lse",
-                 "--plants", plants, "--rate-shield", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "triple",
+                "--seeds",
+                "0:3",
+                "--sources",
+                "aero_drag",
+                "--estimators",
+                "lse",
+                "--plants",
+                plants,
+                "--rate-shield",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     settings = json.loads((out / "massprops.json").read_text())["settings"]
     assert settings["env_kwargs"]["plant"] == plants and settings["env_kwargs"]["rate_shield"]
     bad = tmp_path / "bad.yaml"

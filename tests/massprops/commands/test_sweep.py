@@ -132,18 +132,25 @@ def test_an_interrupted_trial_continues_from_its_last_checkpoint(local_ray, tmp_
     env.pop("RAY_ADDRESS", None)
     process = subprocess.Popen(
         [sys.executable, "-m", "massprops", "sweep", str(sweep), "--out", str(folder)],
-        cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-    )  # fmt: skip
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     deadline = time.monotonic() + 240
+
     # Ctrl-C once the second trial has reported a checkpoint (after 2048 of its 8192 steps)
     # and Tune's driver has taken the report in (its progress.csv has a row): the trial
     # writes the checkpoint's files before the driver registers them, and on a loaded
     # machine an interrupt between the two would leave nothing to resume from.
     def reported_checkpoint() -> bool:
         progress = list(folder.glob("point0_seed1_*/progress.csv"))
-        return bool(list(folder.glob("point0_seed1_*/checkpoint_*/model.zip"))) and bool(
-            progress
-        ) and len(progress[0].read_text().splitlines()) >= 2
+        return (
+            bool(list(folder.glob("point0_seed1_*/checkpoint_*/model.zip")))
+            and bool(progress)
+            and len(progress[0].read_text().splitlines()) >= 2
+        )
 
     while not reported_checkpoint():
         assert process.poll() is None, process.stdout.read()

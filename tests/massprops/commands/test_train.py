@@ -13,9 +13,21 @@ TINY = ["--total-timesteps", "1024", "--n-envs", "4"]
 
 def test_end_to_end_prints_the_comparison_and_reports_progress(tmp_path, capsys):
     out = tmp_path / "cli_run"
-    code = main([*TINY, "--out", str(out), "--evaluate", "triple,coast", "--eval-seeds",
-                 "100000:8", "--env-kwarg", "jet_budget=20",
-                 "--json", str(tmp_path / "s.json")])  # fmt: skip
+    code = main(
+        [
+            *TINY,
+            "--out",
+            str(out),
+            "--evaluate",
+            "triple,coast",
+            "--eval-seeds",
+            "100000:8",
+            "--env-kwarg",
+            "jet_budget=20",
+            "--json",
+            str(tmp_path / "s.json"),
+        ]
+    )
     assert code == 0
     captured = capsys.readouterr()
     assert "triple" in captured.out and "coast" in captured.out
@@ -43,8 +55,23 @@ def test_old_spellings_still_work_and_warn(tmp_path, capsys):
 
 def test_env_config_sets_the_env_and_env_kwarg_goes_over_it(tmp_path):
     out = tmp_path / "flight"
-    assert main([*TINY, "--out", str(out), "--env-config", "flight", "--env-kwarg",
-                 "thrust_error=0.02", "--evaluate", "", "--quiet"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                *TINY,
+                "--out",
+                str(out),
+                "--env-config",
+                "flight",
+                "--env-kwarg",
+                "thrust_error=0.02",
+                "--evaluate",
+                "",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     kwargs = yaml.safe_load((out / "config.yaml").read_text())["env_kwargs"]
     assert kwargs["thrust_error"] == 0.02 and kwargs["jet_misalignment_deg"] == 1.0
     assert kwargs["observe_estimator"] is True  # the training config's env, with the file over it
@@ -72,8 +99,10 @@ def test_resume_refuses_a_folder_of_another_command(tmp_path, capsys):
         (["--env-kwarg", "plant"], "expected KEY=VALUE"),
         (["--env-config", "no_such_world"], "unknown env config 'no_such_world'"),
         (["--evaluate", "triple,wizard"], "unknown policy 'wizard'"),
-        (["--env-kwarg", "thrust_error=0.02", "--evaluate", "oracle"],
-         "--evaluate: env_kwargs thrust_error=0.02: the oracle cannot optimize this world"),
+        (
+            ["--env-kwarg", "thrust_error=0.02", "--evaluate", "oracle"],
+            "--evaluate: env_kwargs thrust_error=0.02: the oracle cannot optimize this world",
+        ),
         (["--eval-seeds", "5:-1"], "START:COUNT"),
         (["--resume", "/nonexistent/run"], "does not exist"),
         (["--resume", "README.md"], "no model zip there"),
