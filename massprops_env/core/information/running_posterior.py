@@ -1,17 +1,20 @@
 """The posterior (Van Trees) bounds as an episode runs: what the env's step keeps per body,
-and the four figures of `information.POSTERIOR_FIGURES` from it every decision interval.
+and the four figures of `posterior.POSTERIOR_FIGURES` from it every decision interval. Used by
+the engine's step (`engine.kernel`, `engine.posterior`, `engine.state`, `engine.batch`) and
+`engine.planning` (the planner's twins and lookahead).
 
-The bound is that of `information.posterior` (read its module docstring: the calibrated
-output-error model, J_B = F + P, the Schur complement over the calibration): at the true
-plant and the episode's true calibration, under the priors `calibration.Priors`, with the
-jets fired so far free. Two exact rewritings make it cheap enough to follow every step.
+The bound is that of `posterior.posterior` (read the `data` and `posterior` module
+docstrings: the calibrated output-error model, J_B = F + P, the Schur complement over the
+calibration): at the true plant and the episode's true calibration, under the priors
+`calibration.Priors`, with the jets fired so far free. Two exact rewritings make it cheap
+enough to follow every step.
 
 Response units, and a few integrated columns per interval
 ---------------------------------------------------------
 Every jet parameter p of jet j forces the moment by the constant g_p = (r_j - R) x dF_j/dp
 while j fires (`calibration.jet_forcing`), so its sensitivity is psi_u g_p, psi_u = dw/dm_u
 (3 x 3) the response of the rates to a unit moment held whenever its *response unit* u is
-active (`information` module docstring). The units here (`ResponseUnits`) are the action
+active (`passes` module docstring). The units here (`ResponseUnits`) are the action
 table's jet sets when no two of them share a jet (the discrete table: its 12 commands fire
 disjoint jets, so a couple's two jets share one unit and its three columns), else the jets
 themselves (the multidiscrete table, whose jet sets overlap and of which an episode may fire
@@ -29,7 +32,7 @@ inertia's (and c.m.'s) own columns; a_u is 1 for the active units (the torque an
 jet set's), else 0. So the step integrates 6 + n_com + 6 columns whatever the number of units,
 adds their (gyro-matrix weighted) Gram and output-side sums over the interval (the basis
 sums), and maps those onto the per-unit sums with each unit's 6 x 3 coefficients [a_u I;
-psi_u(t_s)] (`interval_posterior`): the running `information.InformationSums` of the columns
+psi_u(t_s)] (`interval_posterior`): the running `sums.InformationSums` of the columns
 psi = [inertia | c.m. | torque | 3 per fired unit] (in order of first firing).
 
 The calibration in the units' moment space
@@ -46,12 +49,12 @@ the same way, so that every nuisance parameter has the unit prior. The bound is 
     phi = [D / s_D (9) | b / s_b (3) | z_torque (3) | z_u (3 per fired unit) | theta (6 or 9)],
 
 J_B(phi) = T^T Gamma T / s^2 + diag(1 .. 1, 0 .. 0), with Gamma the extended Gram of the sums
-(`information` module docstring) and T the map from phi to the extended columns: 12 + 3 (1 +
+(`sums` module docstring) and T the map from phi to the extended columns: 12 + 3 (1 +
 units) + 6 or 9 unknowns instead of 21 + 3 per jet (57 against 75 for the discrete table's 12
 commands with the torque). One Cholesky factor with theta last gives the inertia's (and c.m.'s)
 covariance from its trailing block (the Schur complement), and each fired command's I^-1 m
 bound by one forward substitution. Singular information (the inertia not yet determined) is
-reported as rank (counted in the calibrated model's parameters, `information.posterior`'s
+reported as rank (counted in the calibrated model's parameters, `posterior.posterior`'s
 ``rank``) and infinity, never NaN.
 """
 
@@ -64,11 +67,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from massprops_env.core.information.bounds import (
-    RANK_TOL,
+from massprops_env.core.information.fisher import FISHER_RANK_TOL
+from massprops_env.core.information.linalg import cholesky_in_place, pivoted_rank
+from massprops_env.core.information.passes import jet_forcing_at
+from massprops_env.core.information.posterior import (
+    com_lever,
     inertia_bound_figures,
-    jet_forcing_at,
-    pivoted_rank,
+    inertia_lever,
 )
 from massprops_env.core.world.calibration import JetGeometry, Priors
 
@@ -137,7 +142,7 @@ def unit_factors(
     square roots of its eigenvalues, the largest first (a zero one, along a single jet's
     lever arm, gives a zero column: that direction of the moment is known exactly, and
     `unit_ranks` leaves it out)."""
-    sd = np.array([priors.thrust_scale, priors.jet_misalignment, priors.jet_misalignment])
+    sd = np.array([priors.thrust_error, priors.jet_misalignment, priors.jet_misalignment])
     out = np.empty((np.asarray(unit_jets).shape[0], 3, 3))
     _unit_factors(
         geometry, np.asarray(com, dtype=float), sd, np.ascontiguousarray(unit_jets, float), out
@@ -148,7 +153,7 @@ def unit_factors(
 @njit(cache=True)
 def _unit_factors(geometry, com, sd, unit_jets, out):
     """`unit_factors` compiled (one body's reset): K_u summed jet by jet from the forcing
-    (`information.jet_forcing_at`), then its eigenvectors, largest first."""
+    (`passes.jet_forcing_at`), then its eigenvectors, largest first."""
     n_jets = unit_jets.shape[1]
     forcing = np.empty((n_jets, 3, 3))
     jet_forcing_at(geometry, com, forcing)
@@ -197,7 +202,7 @@ class PriorSettings(NamedTuple):
     """The priors and the noise as the compiled bound takes them.
 
     Attributes:
-        gyro_scale, gyro_misalignment: prior SDs of D's diagonal and off-diagonal entries.
+        gyro_scale_error, gyro_misalignment: prior SDs of D's diagonal and off-diagonal entries.
         bias: prior SD of each gyro bias, rad/s.
         torque: prior SD of each axis's constant torque, N m.
         jet_free: free parameters per fired jet (3, or fewer with a zero SD).
@@ -205,7 +210,7 @@ class PriorSettings(NamedTuple):
         n_com: 3 if the c.m. is a parameter, else 0.
     """
 
-    gyro_scale: float
+    gyro_scale_error: float
     gyro_misalignment: float
     bias: float
     torque: float
@@ -219,7 +224,7 @@ class BodyPosterior(NamedTuple):
 
     Attributes:
         gram, rate_cross, sens_sum, rate_gram, rate_sum: the running sums of the columns psi
-            (`information.InformationSums`; Q = 6 + n_com + 3 x slots columns allocated).
+            (`sums.InformationSums`; Q = 6 + n_com + 3 x slots columns allocated).
         count: samples summed (1,) (the sample at rest counts).
         slot_state: psi of each slot at the current time (slots, 3, 3).
         slot_unit: the unit of each slot, -1 for the torque (slots,).
@@ -229,7 +234,7 @@ class BodyPosterior(NamedTuple):
         set_fired: the jet sets fired so far (S,) bool.
         set_moment: each jet set's true moment about the true c.m., N m (S, 3).
         set_force: its true net force, N (S, 3).
-        figures: receives `information.POSTERIOR_FIGURES`, percent (4,).
+        figures: receives `posterior.POSTERIOR_FIGURES`, percent (4,).
         rank: receives the rank of J_B (1,).
     """
 
@@ -352,29 +357,11 @@ def _slot_factors(post, torque_sd, unit_rank, factors, offsets) -> int:
     return at
 
 
-@njit(cache=True, fastmath={"reassoc", "contract"})
-def interval_posterior(
-    rows, rates, gyro_matrix, n_theta, set_index, units, prior, post, work, weight=1.0
-):
-    """Add one decision interval's samples to a body's running sums (module docstring).
-
-    Args:
-        rows: S of every sample (`dynamics.rk4_sensitivity_samples`'s layout, (n, 3K)) for the
-            columns [inertia | c.m. | Y | Phi], n = n_theta + 6.
-        rates: the true rates at the samples, rad/s (K, 3).
-        gyro_matrix: G (3, 3).
-        n_theta: 6 + n_com.
-        set_index: the jet set fired over the interval (-1 coast); its units already have
-            slots (`open_units`).
-        units: `UnitTables`; prior: `PriorSettings` (the torque's SD).
-        post: the body's `BodyPosterior`; work: `PosteriorWork`.
-        weight: how many samples each one stands for (a planner's sparsely sampled coast
-            lookahead; 1 in the env).
-    """
-    n, m = rows.shape[0], rows.shape[1]
-    samples = m // 3
-    # G S by output axis: gs[i, r, k] = (G S_k)[r, i], so that every sum below runs along
-    # contiguous samples.
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _interval_basis(rows, rates, gyro_matrix, work):
+    """G S by output axis into ``work.gs`` (gs[i, r, k] = (G S_k)[r, i], so that every sum
+    runs along contiguous samples) and the rates by axis into ``work.rates_t``."""
+    n, samples = rows.shape[0], rows.shape[1] // 3
     gs = work.gs
     g00, g01, g02 = gyro_matrix[0, 0], gyro_matrix[0, 1], gyro_matrix[0, 2]
     g10, g11, g12 = gyro_matrix[1, 0], gyro_matrix[1, 1], gyro_matrix[1, 2]
@@ -389,6 +376,13 @@ def interval_posterior(
     for k in range(samples):
         for c in range(3):
             rates_t[c, k] = rates[k, c]
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _interval_sums(n, samples, weight, work):
+    """The interval's Gram and output-side sums of its n basis columns into ``work.gram``,
+    ``work.rate_cross`` and ``work.sens_sum``, times ``weight``."""
+    gs, rates_t = work.gs, work.rates_t
     gram, cross, ssum = work.gram, work.rate_cross, work.sens_sum
     for i in range(n):
         for j in range(i, n):
@@ -416,6 +410,13 @@ def interval_posterior(
                 ssum[r, i] *= weight
             for e in range(9):
                 cross[e, i] *= weight
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _add_rate_sums(samples, weight, work, post):
+    """The interval's sums of the rates alone (and its sample count), times ``weight``, into
+    the body's running sums."""
+    rates_t = work.rates_t
     for r in range(3):
         if weight == 1.0:
             for k in range(samples):
@@ -433,11 +434,15 @@ def interval_posterior(
             if c != r:
                 post.rate_gram[c, r] += weight * acc
     post.count[0] += weight * samples
-    # The inertia's (and c.m.'s) own columns. (Arrays are indexed, never sliced into views,
-    # in the loops: a view's reference count costs more than its arithmetic here.)
-    t = n_theta
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _add_theta_columns(t, work, post):
+    """The inertia's (and c.m.'s) own t columns of the interval's sums into the body's.
+    (Arrays are indexed, never sliced into views, in the loops: a view's reference count
+    costs more than its arithmetic here.)"""
+    gram, cross, ssum = work.gram, work.rate_cross, work.sens_sum
     sums_gram, sums_cross, sums_ssum = post.gram, post.rate_cross, post.sens_sum
-    state, active, factors, offsets = post.slot_state, work.active, work.factors, work.offsets
     for i in range(t):
         for j in range(t):
             sums_gram[i, j] += gram[i, j]
@@ -445,17 +450,31 @@ def interval_posterior(
             sums_cross[e, i] += cross[e, i]
         for r in range(3):
             sums_ssum[r, i] += ssum[r, i]
-    # Each slot's unknowns z_s: the basis [Y | Phi] times its coefficients P_s W_s = [a_s W_s;
-    # psi_s W_s] (basis rows: Y_x at t + x, Phi_x at t + 3 + x); the state holds psi_s W_s.
-    n_slots = post.n_slots[0]
-    _slot_factors(post, prior.torque, units.unit_rank, factors, offsets)
-    for s in range(n_slots):
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _slot_activity(post, set_index, units, prior, work):
+    """Every slot's W and unknowns (`_slot_factors`) into ``work``, and which slots the
+    interval forces (the torque's always, a unit's when jet set ``set_index`` has it)."""
+    _slot_factors(post, prior.torque, units.unit_rank, work.factors, work.offsets)
+    for s in range(post.n_slots[0]):
         u = post.slot_unit[s]
         forced = u < 0 or (set_index >= 0 and units.set_units[set_index, u] > 0.0)
-        active[s] = 1.0 if forced else 0.0
+        work.active[s] = 1.0 if forced else 0.0
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _add_slot_columns(t, n, work, post):
+    """Each slot's unknowns z_s: the basis [Y | Phi] times its coefficients P_s W_s =
+    [a_s W_s; psi_s W_s] (basis rows: Y_x at t + x, Phi_x at t + 3 + x; the state holds
+    psi_s W_s): their sums with the inertia's columns and the output side into the body's,
+    their Gram terms with the basis into ``work.slot_terms``."""
+    gram, cross, ssum = work.gram, work.rate_cross, work.sens_sum
+    sums_gram, sums_cross, sums_ssum = post.gram, post.rate_cross, post.sens_sum
+    state, active, factors, offsets = post.slot_state, work.active, work.factors, work.offsets
     terms = work.slot_terms
     y, f = t, t + 3
-    for s in range(n_slots):
+    for s in range(post.n_slots[0]):
         a = active[s]
         col = t + offsets[s]
         for c in range(offsets[s + 1] - offsets[s]):
@@ -477,6 +496,13 @@ def interval_posterior(
                 acc = ssum[r, y] * w0 + ssum[r, y + 1] * w1 + ssum[r, y + 2] * w2
                 acc += ssum[r, f] * z0 + ssum[r, f + 1] * z1 + ssum[r, f + 2] * z2
                 sums_ssum[r, col + c] += acc
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _add_slot_pairs(t, work, post):
+    """The Gram of every pair of slots' unknowns from ``work.slot_terms`` into the body's."""
+    state, active, factors, offsets = post.slot_state, work.active, work.factors, work.offsets
+    terms, sums_gram, n_slots = work.slot_terms, post.gram, post.n_slots[0]
     for s in range(n_slots):
         a = active[s]
         for c in range(offsets[s + 1] - offsets[s]):
@@ -489,10 +515,16 @@ def interval_posterior(
                     sums_gram[t + offsets[s] + c, t + offsets[s2] + c2] += acc
                     if s2 != s:
                         sums_gram[t + offsets[s2] + c2, t + offsets[s] + c] += acc
-    # psi_s W_s at the interval's end: Phi_K (psi_s W_s) + a_s Y_K W_s.
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _advance_slots(rows, t, samples, work, post):
+    """psi_s W_s at the interval's end: Phi_K (psi_s W_s) + a_s Y_K W_s, into the state."""
+    state, active, factors, offsets = post.slot_state, work.active, work.factors, work.offsets
+    y, f = t, t + 3
     last = 3 * (samples - 1)
     new = np.empty((3, 3))
-    for s in range(n_slots):
+    for s in range(post.n_slots[0]):
         a = active[s]
         for r in range(3):
             y0, y1, y2 = rows[y, last + r], rows[y + 1, last + r], rows[y + 2, last + r]
@@ -504,6 +536,47 @@ def interval_posterior(
         for r in range(3):
             for c in range(offsets[s + 1] - offsets[s]):
                 state[s, r, c] = new[r, c]
+
+
+class IntervalSamples(NamedTuple):
+    """One decision interval's samples as `interval_posterior` adds them.
+
+    Attributes:
+        rows: S of every sample (`dynamics.rk4_sensitivity_samples`'s layout, (n, 3K)) for the
+            columns [inertia | c.m. | Y | Phi], n = n_theta + 6.
+        rates: the true rates at the samples, rad/s (K, 3).
+        weight: how many samples each one stands for (a planner's sparsely sampled coast
+            lookahead; 1 in the env).
+    """
+
+    rows: np.ndarray
+    rates: np.ndarray
+    weight: float
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def interval_posterior(interval, gyro_matrix, n_theta, set_index, units, prior, post, work):
+    """Add one decision interval's samples to a body's running sums (module docstring).
+
+    Args:
+        interval: the interval's `IntervalSamples`.
+        gyro_matrix: G (3, 3).
+        n_theta: 6 + n_com.
+        set_index: the jet set fired over the interval (-1 coast); its units already have
+            slots (`open_units`).
+        units: `UnitTables`; prior: `PriorSettings` (the torque's SD).
+        post: the body's `BodyPosterior`; work: `PosteriorWork`.
+    """
+    rows, rates, weight = interval
+    n, samples = rows.shape[0], rows.shape[1] // 3
+    _interval_basis(rows, rates, gyro_matrix, work)
+    _interval_sums(n, samples, weight, work)
+    _add_rate_sums(samples, weight, work, post)
+    _add_theta_columns(n_theta, work, post)
+    _slot_activity(post, set_index, units, prior, work)
+    _add_slot_columns(n_theta, n, work, post)
+    _add_slot_pairs(n_theta, work, post)
+    _advance_slots(rows, n_theta, samples, work, post)
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
@@ -528,16 +601,16 @@ def _assemble(post, t, n_d, n_b, unit_rank, prior, work, jb) -> float:
                 jb[at2, at] = value
         for e in range(n_d):
             r, col = e // 3, e % 3
-            sd_e = prior.gyro_scale if r == col else prior.gyro_misalignment
+            sd_e = prior.gyro_scale_error if r == col else prior.gyro_misalignment
             jb[e, at] = sd_e * cross[e, c]
         for r in range(n_b):
             jb[n_d + r, at] = prior.bias * ssum[r, c]
     for e in range(n_d):
         r, c = e // 3, e % 3
-        sd_e = prior.gyro_scale if r == c else prior.gyro_misalignment
+        sd_e = prior.gyro_scale_error if r == c else prior.gyro_misalignment
         for e2 in range(e, 9):
             r2, c2 = e2 // 3, e2 % 3
-            sd_e2 = prior.gyro_scale if r2 == c2 else prior.gyro_misalignment
+            sd_e2 = prior.gyro_scale_error if r2 == c2 else prior.gyro_misalignment
             jb[e, e2] = sd_e * sd_e2 * post.rate_gram[c, c2] if r == r2 else 0.0
         for r2 in range(n_b):
             jb[e, n_d + r2] = sd_e * prior.bias * post.rate_sum[c] if r == r2 else 0.0
@@ -545,7 +618,7 @@ def _assemble(post, t, n_d, n_b, unit_rank, prior, work, jb) -> float:
         for r2 in range(r, 3):
             jb[n_d + r, n_d + r2] = prior.bias**2 * post.count[0] if r == r2 else 0.0
     # / s^2, + the unit priors on the nuisance, scaled to a unit diagonal
-    # (`information.free_bounds`); mirrored: the factor reads the lower triangle.
+    # (`posterior.free_bounds`); mirrored: the factor reads the lower triangle.
     inverse_var = 1.0 / prior.noise_var
     scale = work.scale
     for i in range(p):
@@ -579,7 +652,7 @@ def posterior_figures(post, theta, inertia_inv, units, prior, work) -> int:
     """
     set_units, unit_jet_count, unit_rank = units.set_units, units.unit_jet_count, units.unit_rank
     t = 6 + prior.n_com
-    n_d = 9 if (prior.gyro_scale > 0.0 or prior.gyro_misalignment > 0.0) else 0
+    n_d = 9 if (prior.gyro_scale_error > 0.0 or prior.gyro_misalignment > 0.0) else 0
     n_b = 3 if prior.bias > 0.0 else 0
     n_slots = post.n_slots[0]
     jb = work.jb
@@ -590,14 +663,16 @@ def posterior_figures(post, theta, inertia_inv, units, prior, work) -> int:
     scale = work.scale
     n_free = t + n_b
     if n_d > 0:
-        n_free += (3 if prior.gyro_scale > 0.0 else 0) + (6 if prior.gyro_misalignment > 0.0 else 0)
+        n_free += (3 if prior.gyro_scale_error > 0.0 else 0) + (
+            6 if prior.gyro_misalignment > 0.0 else 0
+        )
     for s in range(n_slots):
         u = post.slot_unit[s]
         n_free += 3 if u < 0 else prior.jet_free * unit_jet_count[u]
     post.figures[:] = np.inf
-    if not (top > 0.0 and _cholesky(jb, p, RANK_TOL * top)):
+    if not (top > 0.0 and cholesky_in_place(jb, p, FISHER_RANK_TOL * top)):
         _assemble(post, t, n_d, n_b, unit_rank, prior, work, jb)  # afresh: the factor failed
-        rank = n_free - (p - pivoted_rank(jb[:p, :p].copy(), RANK_TOL))
+        rank = n_free - (p - pivoted_rank(jb[:p, :p].copy(), FISHER_RANK_TOL))
         post.rank[0] = rank
         return rank
     # The inertia's (and c.m.'s) covariance: the Schur complement's inverse from the factor's
@@ -625,25 +700,71 @@ def posterior_figures(post, theta, inertia_inv, units, prior, work) -> int:
     return n_free
 
 
-@njit(cache=True, fastmath={"reassoc", "contract"})
-def _cholesky(a, p, floor) -> bool:
-    """Cholesky factor of a[:p, :p] into its lower triangle, by dot products along rows (the
-    form the compiler vectorizes); False if a pivot is not above ``floor``
-    (`information.cholesky_in_place` on the leading block)."""
-    for j in range(p):
-        d = a[j, j]
-        for k in range(j):
-            d -= a[j, k] * a[j, k]
-        if not d > floor:
-            return False
-        d = math.sqrt(d)
-        a[j, j] = d
-        for i in range(j + 1, p):
-            acc = a[i, j]
-            for k in range(j):
-                acc -= a[i, k] * a[j, k]
-            a[i, j] = acc / d
-    return True
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _inertia_rows(a, inertia_inv, at_theta, start, scale, basis, rows):
+    """d a / d theta_e = -I^-1 E_e a of the inertia entries e, times their scaling, into
+    ``rows`` from column ``start`` (E_e the symmetric unit matrix of entry e)."""
+    for e in range(6):
+        inertia_lever(e, a, basis)
+        for r in range(3):
+            rows[r, start + e] = -scale[at_theta + e] * (
+                inertia_inv[r, 0] * basis[0] + inertia_inv[r, 1] * basis[1]
+                + inertia_inv[r, 2] * basis[2]
+            )  # fmt: skip
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _com_rows(set_force, c, inertia_inv, at_theta, start, scale, basis, rows):
+    """d a / d R_k = I^-1 dm/dR_k of jet set c (m = M_origin - R x F: dm/dR_k = -e_k x F),
+    times the scaling, into the c.m.'s columns of ``rows`` (after the inertia's)."""
+    f0, f1, f2 = set_force[c, 0], set_force[c, 1], set_force[c, 2]
+    for k in range(3):
+        com_lever(k, f0, f1, f2, basis)
+        for r in range(3):
+            rows[r, start + 6 + k] = scale[at_theta + 6 + k] * (
+                inertia_inv[r, 0] * basis[0] + inertia_inv[r, 1] * basis[1]
+                + inertia_inv[r, 2] * basis[2]
+            )  # fmt: skip
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _unit_rows(c, inertia_inv, set_units, unit_slot, at_z, lowest, work, rows) -> int:
+    """d a / d z_u = I^-1 W_u of jet set c's units, times the scaling, into ``rows``; returns
+    the lowest column written (or ``lowest``)."""
+    scale, factors, offsets = work.scale, work.factors, work.offsets
+    for u in range(set_units.shape[1]):
+        if set_units[c, u] == 0.0:
+            continue
+        s = unit_slot[u]
+        at = offsets[s]
+        lowest = min(lowest, at)
+        for k in range(offsets[s + 1] - at):
+            for r in range(3):
+                rows[r, at + k] = scale[at_z + at + k] * (
+                    inertia_inv[r, 0] * factors[s, 0, k]
+                    + inertia_inv[r, 1] * factors[s, 1, k]
+                    + inertia_inv[r, 2] * factors[s, 2, k]
+                )
+    return lowest
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"}, inline="always")
+def _add_substitution(jb, at_z, lowest, m, rows, num) -> float:
+    """``num`` plus |L^-1 (S A^T)|_F^2 on [z | theta]: y = L^-1 (S A^T) by forward
+    substitution from A's first nonzero ``lowest``, the three columns together (one pass
+    along each row of L)."""
+    for i in range(lowest, m):
+        acc0, acc1, acc2 = rows[0, i], rows[1, i], rows[2, i]
+        for k in range(lowest, i):
+            value = jb[at_z + i, at_z + k]
+            acc0 -= value * rows[0, k]
+            acc1 -= value * rows[1, k]
+            acc2 -= value * rows[2, k]
+        pivot = jb[at_z + i, at_z + i]
+        acc0, acc1, acc2 = acc0 / pivot, acc1 / pivot, acc2 / pivot
+        rows[0, i], rows[1, i], rows[2, i] = acc0, acc1, acc2
+        num += acc0 * acc0 + acc1 * acc1 + acc2 * acc2
+    return num
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
@@ -652,13 +773,7 @@ def _acceleration_figure(post, inertia_inv, set_units, prior, at_z, p, work):
     fired jet sets c, a_c = I^-1 m_c. With C = S L^-T L^-1 S (L the factor of the scaled J_B
     in ``work.jb``, S its scaling), trace(A C A^T) = |L^-1 S A^T|_F^2, and A_c lives on the
     set's units and theta only: one forward substitution from its first nonzero."""
-    jb, scale, factors, offsets = work.jb, work.scale, work.factors, work.offsets
-    set_fired, set_moment, set_force, unit_slot = (
-        post.set_fired,
-        post.set_moment,
-        post.set_force,
-        post.unit_slot,
-    )
+    set_fired, set_moment, set_force = post.set_fired, post.set_moment, post.set_force
     m = p - at_z
     at_theta = p - 6 - prior.n_com
     rows = np.zeros((3, m))  # A_c S on [z | theta], then L^-1 of it
@@ -677,61 +792,9 @@ def _acceleration_figure(post, inertia_inv, set_units, prior, at_z, p, work):
         den += a[0] ** 2 + a[1] ** 2 + a[2] ** 2
         rows[:, :] = 0.0
         start = at_theta - at_z
-        # d a / d theta_e = -I^-1 E_e a (inertia entries).
-        for e in range(6):
-            basis[:] = 0.0
-            if e < 3:
-                basis[e] = a[e]
-            else:
-                i, j = (0, 1) if e == 3 else ((0, 2) if e == 4 else (1, 2))
-                basis[i] = a[j]
-                basis[j] = a[i]
-            for r in range(3):
-                rows[r, start + e] = -scale[at_theta + e] * (
-                    inertia_inv[r, 0] * basis[0] + inertia_inv[r, 1] * basis[1]
-                    + inertia_inv[r, 2] * basis[2]
-                )  # fmt: skip
-        if prior.n_com > 0:  # m = M_origin - R x F: dm/dR_k = -e_k x F
-            f0, f1, f2 = set_force[c, 0], set_force[c, 1], set_force[c, 2]
-            for k in range(3):
-                basis[0], basis[1], basis[2] = 0.0, 0.0, 0.0
-                if k == 0:
-                    basis[1], basis[2] = f2, -f1
-                elif k == 1:
-                    basis[0], basis[2] = -f2, f0
-                else:
-                    basis[0], basis[1] = f1, -f0
-                for r in range(3):
-                    rows[r, start + 6 + k] = scale[at_theta + 6 + k] * (
-                        inertia_inv[r, 0] * basis[0] + inertia_inv[r, 1] * basis[1]
-                        + inertia_inv[r, 2] * basis[2]
-                    )  # fmt: skip
-        lowest = start
-        # d a / d z_u = I^-1 W_u for the set's units.
-        for u in range(set_units.shape[1]):
-            if set_units[c, u] == 0.0:
-                continue
-            s = unit_slot[u]
-            at = offsets[s]
-            lowest = min(lowest, at)
-            for k in range(offsets[s + 1] - at):
-                for r in range(3):
-                    rows[r, at + k] = scale[at_z + at + k] * (
-                        inertia_inv[r, 0] * factors[s, 0, k]
-                        + inertia_inv[r, 1] * factors[s, 1, k]
-                        + inertia_inv[r, 2] * factors[s, 2, k]
-                    )
-        # y = L^-1 (S A^T) on [z | theta] by forward substitution from A's first nonzero,
-        # the three columns together (one pass along each row of L).
-        for i in range(lowest, m):
-            acc0, acc1, acc2 = rows[0, i], rows[1, i], rows[2, i]
-            for k in range(lowest, i):
-                value = jb[at_z + i, at_z + k]
-                acc0 -= value * rows[0, k]
-                acc1 -= value * rows[1, k]
-                acc2 -= value * rows[2, k]
-            pivot = jb[at_z + i, at_z + i]
-            acc0, acc1, acc2 = acc0 / pivot, acc1 / pivot, acc2 / pivot
-            rows[0, i], rows[1, i], rows[2, i] = acc0, acc1, acc2
-            num += acc0 * acc0 + acc1 * acc1 + acc2 * acc2
+        _inertia_rows(a, inertia_inv, at_theta, start, work.scale, basis, rows)
+        if prior.n_com > 0:
+            _com_rows(set_force, c, inertia_inv, at_theta, start, work.scale, basis, rows)
+        lowest = _unit_rows(c, inertia_inv, set_units, post.unit_slot, at_z, start, work, rows)
+        num = _add_substitution(work.jb, at_z, lowest, m, rows, num)
     return 100.0 * math.sqrt(max(num, 0.0) / den) if den > 0.0 else 0.0

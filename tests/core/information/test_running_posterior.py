@@ -1,16 +1,17 @@
 """The running posterior bound of the episode engine: its response units and factors, and its
-bounds step by step against the batch computation (`information.posterior`) of the data so far."""
+bounds step by step against the batch computation (`information.posterior.posterior`) of the
+data so far."""
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
 
-from massprops_env.core.engine.episodes import EpisodeBatch, EpisodeParams, stack_recordings
+from massprops_env.core.engine.batch import EpisodeBatch
+from massprops_env.core.engine.recording import stack_recordings
 from massprops_env.core.engine.reward import RewardParams
-from massprops_env.core.estimation.lse import EstimatorSpec
-from massprops_env.core.information.bounds import GyroData, OutputErrorModel, posterior
+from massprops_env.core.information.data import OutputErrorModel
+from massprops_env.core.information.posterior import posterior
 from massprops_env.core.information.running_posterior import (
     response_units,
     unit_factors,
@@ -18,8 +19,6 @@ from massprops_env.core.information.running_posterior import (
 )
 from massprops_env.core.physics.jet_select import build_action_table
 from massprops_env.core.physics.maneuvers import MANEUVERS
-from massprops_env.core.physics.params import GyroParams
-from massprops_env.core.physics.safer import SaferModel
 from massprops_env.core.world.calibration import (
     JetFiring,
     Priors,
@@ -28,37 +27,20 @@ from massprops_env.core.world.calibration import (
     jet_geometry,
 )
 from massprops_env.core.world.errors import ErrorSources
-from massprops_env.core.world.plants import PlantDistribution
 from tests.core.flight_data import FLIGHT
+from tests.core.information.fixtures import ENGINE_MODEL, PRIORS, engine_params
 
-MODEL = SaferModel(gyro=GyroParams(noise_sd=math.radians(0.1)))
-PRIORS = Priors.from_sources(FLIGHT)
 FIGURES = ("posterior_I", "posterior_shape", "posterior_Iinv_m")
-
-
-def _params(estimate_com=False, action_mode="discrete", priors=PRIORS, **overrides):
-    fields = {
-        "model": MODEL,
-        "estimator": EstimatorSpec(estimate_com=estimate_com, noise_sd=MODEL.gyro.noise_sd),
-        "plants": PlantDistribution(MODEL.nominal),
-        "action_mode": action_mode,
-        "information": True,
-        "priors": priors,
-        "record": True,
-        "errors": FLIGHT,
-        **overrides,
-    }
-    return EpisodeParams(**fields)
 
 
 def test_response_units_are_the_disjoint_jet_sets_else_the_jets():
     """The discrete table's commands fire disjoint jet sets (each a unit); the multidiscrete
     table's overlap, so its units are the jets."""
-    discrete = response_units(build_action_table("discrete", MODEL).jet_mask)
+    discrete = response_units(build_action_table("discrete", ENGINE_MODEL).jet_mask)
     assert discrete.kind == "jet sets"
     assert np.all(discrete.set_jets.sum(axis=0) <= 1)
     np.testing.assert_array_equal(discrete.set_units, np.eye(discrete.n_sets))
-    multi = response_units(build_action_table("multidiscrete", MODEL).jet_mask)
+    multi = response_units(build_action_table("multidiscrete", ENGINE_MODEL).jet_mask)
     assert multi.kind == "jets"
     assert multi.unit_jets.sum(axis=1).max() == 1  # one jet a unit
     np.testing.assert_array_equal(multi.set_units @ multi.unit_jets, multi.set_jets)
@@ -67,12 +49,12 @@ def test_response_units_are_the_disjoint_jet_sets_else_the_jets():
 def test_unit_factors_carry_the_prior_covariance_of_each_units_moment_error():
     """W_u W_u^T = sum over u's jets of s_s^2 g_s g_s^T + s_a^2 (g_a1 g_a1^T + g_a2 g_a2^T),
     the moment error's covariance about the c.m. from `calibration.jet_forcing`."""
-    units = response_units(build_action_table("discrete", MODEL).jet_mask)
+    units = response_units(build_action_table("discrete", ENGINE_MODEL).jet_mask)
     com = np.array([0.01, -0.02, 0.015])
-    geometry = jet_geometry(MODEL)
+    geometry = jet_geometry(ENGINE_MODEL)
     factors = unit_factors(PRIORS, geometry, com, units.unit_jets)
     forcing = jet_forcing(geometry, com)  # (n_jets, 3 parameters, 3 moment)
-    sd = np.array([PRIORS.thrust_scale, PRIORS.jet_misalignment, PRIORS.jet_misalignment])
+    sd = np.array([PRIORS.thrust_error, PRIORS.jet_misalignment, PRIORS.jet_misalignment])
     for u, jets in enumerate(units.unit_jets):
         g = forcing[jets > 0.5] * sd[None, :, None]
         expected = np.einsum("jpm,jpn->mn", g, g)
@@ -84,20 +66,13 @@ def test_unit_factors_carry_the_prior_covariance_of_each_units_moment_error():
 
 def _batch_figures(recording, priors):
     data = stack_recordings([recording])
-    jets = JetFiring.from_commands(MODEL, data.moment_origin, data.force)
-    data = GyroData(
-        data.measured,
-        data.moment_origin,
-        data.force,
-        data.com,
-        data.dt,
-        data.noise_sd,
-        n_substeps=data.n_substeps,
-        jets=jets,
-    )
+    jets = JetFiring.from_commands(ENGINE_MODEL, data.moment_origin, data.force)
+    data = dataclasses.replace(data, jets=jets)
     model = OutputErrorModel.calibrated(priors, jets.jet_names, estimate_com=recording.estimate_com)
     k = 9 if recording.estimate_com else 6
-    truth = model.theta_of(recording.true_theta[:k], calibration_values(recording.errors, MODEL))
+    truth = model.theta_of(
+        recording.true_theta[:k], calibration_values(recording.errors, ENGINE_MODEL)
+    )
     return posterior(model, data, truth[None], priors)
 
 
@@ -109,16 +84,16 @@ def _batch_figures(recording, priors):
         (
             False,
             "discrete",
-            {"thrust_error": "thrust_scale", "jet_misalignment": "jet_misalignment"},
+            {"thrust_error": "thrust_error", "jet_misalignment": "jet_misalignment"},
         ),
         (
             False,
             "multidiscrete",
             {
-                "gyro_scale_error": "gyro_scale",
-                "aerodynamic_torque": "torque",
+                "gyro_scale_error": "gyro_scale_error",
+                "aero_torque": "torque",
                 "gravity_gradient_torque": "torque",
-                "solar_pressure_torque": "torque",
+                "solar_torque": "torque",
             },
         ),
     ],
@@ -131,7 +106,7 @@ def test_the_bounds_follow_the_batch_posterior_of_the_data_so_far(estimate_com, 
     leaves it out."""
     world = dataclasses.replace(FLIGHT, **{error: 0.0 for error in known})
     priors = dataclasses.replace(PRIORS, **{prior: 0.0 for prior in known.values()})
-    engine = EpisodeBatch(_params(estimate_com, action_mode, priors, errors=world), 2)
+    engine = EpisodeBatch(engine_params(estimate_com, action_mode, priors, errors=world), 2)
     engine.reset([0, 1], [np.random.default_rng(11), np.random.default_rng(12)])
     rng = np.random.default_rng(5)
     shape = (2,) if action_mode == "discrete" else (2, 6)
@@ -160,11 +135,11 @@ def test_the_triple_spin_up_through_the_engine_gives_the_flight_worlds_figures()
     out = {}
     for label, priors in {
         "flight": PRIORS,
-        "gyro perfect": dataclasses.replace(PRIORS, gyro_scale=0.0, gyro_misalignment=0.0),
-        "jets perfect": dataclasses.replace(PRIORS, thrust_scale=0.0, jet_misalignment=0.0),
+        "gyro perfect": dataclasses.replace(PRIORS, gyro_scale_error=0.0, gyro_misalignment=0.0),
+        "jets perfect": dataclasses.replace(PRIORS, thrust_error=0.0, jet_misalignment=0.0),
     }.items():
         params = dataclasses.replace(
-            _params(priors=priors),
+            engine_params(priors=priors),
             errors=ErrorSources(),
             plant="nominal",
             reward=RewardParams(),
@@ -184,9 +159,11 @@ def test_the_triple_spin_up_through_the_engine_gives_the_flight_worlds_figures()
 
 def test_the_posterior_needs_priors_and_the_information():
     with pytest.raises(ValueError, match="priors"):
-        _params(priors=None, reward=RewardParams(mode="posterior"))
+        engine_params(priors=None, reward=RewardParams(mode="posterior"))
     with pytest.raises(ValueError, match="priors"):
-        _params(priors="flight")
+        engine_params(priors="flight")
     with pytest.raises(ValueError, match="information"):
-        dataclasses.replace(_params(), information=False, reward=RewardParams(mode="posterior"))
-    assert not _params(priors=Priors()).posterior  # every SD zero: nothing to follow
+        dataclasses.replace(
+            engine_params(), track_information=False, reward=RewardParams(mode="posterior")
+        )
+    assert not engine_params(priors=Priors()).posterior  # every SD zero: nothing to follow
