@@ -1,6 +1,6 @@
 """Env and vector-env speed: the single env through ``gym.make``, the native vector env at
 several sizes (and with its serial kernel forced, and with sleeping OpenMP workers), the memory
-of a large vector env, and the compiled floor (`episodes._step_chunk` in a numba loop, one
+of a large vector env, and the compiled floor (`kernel.step_chunk` in a numba loop, one
 thread, no Python per step).
 """
 
@@ -21,47 +21,33 @@ from numba import njit
 import massprops_env  # noqa: F401  (registers the ids)
 from massprops.bench.timing import ENV_ID, MIB, QUICK, Sizes, best_rate, rss_bytes, timing
 from massprops_env.config import EnvConfig
-from massprops_env.core.engine import episodes
-from massprops_env.core.engine.episodes import EpisodeBatch, _restart_body, _step_chunk
+from massprops_env.core.engine import kernel
+from massprops_env.core.engine.batch import EpisodeBatch
+from massprops_env.core.engine.kernel import restart_body, step_chunk
+from massprops_env.core.engine.state import FLAG_RATE_LIMIT, FLAG_TIME_UP
 
 VECTOR_SIZES = (1, 16, 256, 1024)
 MEMORY_ENVS = 4096
 
 
 @njit(cache=True)
-def _floor_loop(
-    rows, initial, consts, tables, body, estimator, estimates, information, truth, record, out
-):
+def _floor_loop(rows, initial, groups):
     """Step body 0 of a B = 1 engine through ``rows.size`` intervals, one thread, no Python.
 
-    The groups are `EpisodeBatch.kernel_groups`; ``rows`` is the whole action sequence. At
-    an episode's end the body restarts through the env's own `episodes._restart_body` (same
+    ``groups`` are `EpisodeBatch.kernel_groups`; ``rows`` is the whole action sequence. At
+    an episode's end the body restarts through the env's own `kernel.restart_body` (same
     plant and gyro noise every episode, first gyro sample ``initial``). Returns the number
     of episodes completed.
     """
     row = np.empty(1, dtype=np.int64)
+    out = groups.out
     completed = 0
     for i in range(rows.shape[0]):
         row[0] = rows[i]
-        _step_chunk(
-            0,
-            1,
-            row,
-            consts,
-            tables,
-            body,
-            estimator,
-            estimates,
-            information,
-            truth,
-            record,
-            out,
-        )
-        if out.flags[0, 0] or out.flags[0, 1]:
+        step_chunk(0, 1, row, groups)
+        if out.flags[0, FLAG_RATE_LIMIT] or out.flags[0, FLAG_TIME_UP]:
             completed += 1
-            _restart_body(
-                0, initial, consts, tables, body, estimator, estimates, information, out.obs[0]
-            )
+            restart_body(0, initial, groups, out.obs[0])
     return completed
 
 
@@ -90,12 +76,12 @@ def bench_single(sizes: Sizes, seed: int) -> dict[str, Any]:
         timing(env, "reset", totals, "reset"),
         timing(safer, "step", totals, "safer_step"),
         timing(engine, "step", totals, "engine_step"),
-        timing(episodes, "_step_serial", totals, "kernel"),
+        timing(kernel, "step_serial", totals, "kernel"),
     ):
         n, loop = run(actions[: sizes.profile_single_steps])
     us = {k: 1e6 * v / n for k, v in totals.items()}
     layers = {
-        "compiled kernel (_step_serial -> _step_chunk)": us["kernel"],
+        "compiled kernel (step_serial -> step_chunk)": us["kernel"],
         "EpisodeBatch.step Python (action rows, info arrays, masks)": us["engine_step"]
         - us["kernel"],
         "SaferEnv.step Python (action check, info dict)": us["safer_step"] - us["engine_step"],
@@ -120,11 +106,22 @@ def _make_vector(n: int, **kwargs):
 
 
 def bench_vector(
-    n: int, steps: int, sizes: Sizes, seed: int, profile: bool, **kwargs
+    n: int,
+    steps: int,
+    sizes: Sizes,
+    seed: int,
+    profile: bool,
+    *,
+    parallel_min_batch: int | None = None,
+    **kwargs,
 ) -> dict[str, Any]:
     """Env-steps/s of the native vector env with ``n`` envs (env ``kwargs`` over the
-    defaults), and optionally a profile."""
+    defaults), and optionally a profile. ``parallel_min_batch``: the engine's
+    (`EpisodeBatch.parallel_min_batch`; None: its default)."""
     venv = _make_vector(n, **kwargs)
+    engine = venv.unwrapped.engine
+    if parallel_min_batch is not None:
+        engine.parallel_min_batch = parallel_min_batch
     venv.reset(seed=seed)
     rng = np.random.default_rng(seed)
     actions = rng.integers(0, venv.single_action_space.n, size=(steps, n))  # not timed
@@ -140,19 +137,18 @@ def bench_vector(
     out: dict[str, Any] = {"env_steps_per_s": best, "repeats": rates}
     if profile:
         totals: dict[str, float] = {}
-        engine = venv.unwrapped.engine
         with (
             timing(venv, "step", totals, "step"),
             timing(engine, "step", totals, "engine_step"),
             timing(engine, "reset", totals, "autoreset"),
-            timing(episodes, "_step_serial", totals, "kernel"),
-            timing(episodes, "_step_parallel", totals, "kernel"),
+            timing(kernel, "step_serial", totals, "kernel"),
+            timing(kernel, "step_parallel", totals, "kernel"),
         ):
             work, _ = run(actions[: sizes.profile_vector_steps])
         us = {k: 1e6 * v / work for k, v in totals.items()}
-        kernel = "parallel" if n >= episodes.PARALLEL_MIN_BATCH else "serial"
+        which = "parallel" if n >= engine.parallel_min_batch else "serial"
         out["profile_us_per_env_step"] = {
-            f"compiled kernel ({kernel})": us["kernel"],
+            f"compiled kernel ({which})": us["kernel"],
             "EpisodeBatch.step Python (info arrays, masks)": us["engine_step"] - us["kernel"],
             "autoresets (EpisodeBatch.reset: plant, noise draws)": us["autoreset"],
             "SaferVectorEnv.step Python (action check, final_obs/info)": us["step"]
@@ -224,12 +220,8 @@ def bench_posterior_cost(sizes: Sizes, seed: int) -> dict[str, Any]:
 
 def bench_vector_serial(n: int, steps: int, sizes: Sizes, seed: int) -> float:
     """Env-steps/s at ``n`` envs with the engine forced onto its serial (one-thread) kernel."""
-    saved = episodes.PARALLEL_MIN_BATCH
-    episodes.PARALLEL_MIN_BATCH = 1 << 62
-    try:
-        return bench_vector(n, steps, sizes, seed, profile=False)["env_steps_per_s"]
-    finally:
-        episodes.PARALLEL_MIN_BATCH = saved
+    serial = bench_vector(n, steps, sizes, seed, profile=False, parallel_min_batch=n + 1)
+    return serial["env_steps_per_s"]
 
 
 def bench_vector_passive_wait(sizes: Sizes, seed: int) -> dict[str, float] | None:
@@ -287,11 +279,11 @@ def bench_floor(sizes: Sizes, seed: int) -> dict[str, Any]:
     rows = rng.integers(0, engine.table.n_actions, size=sizes.floor_steps)
     groups = engine.kernel_groups()
     initial = engine.initial_sample[0].copy()
-    _floor_loop(rows[:5], initial, *engine.kernel_groups())  # compile / load the cache
+    _floor_loop(rows[:5], initial, groups)  # compile / load the cache
 
     def run():
         start = time.perf_counter()
-        completed = _floor_loop(rows, initial, *groups)
+        completed = _floor_loop(rows, initial, groups)
         assert completed > 0  # the resets were exercised
         return rows.size, time.perf_counter() - start
 

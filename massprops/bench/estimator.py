@@ -5,7 +5,7 @@ RK4 beside it."""
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -16,30 +16,40 @@ from massprops_env.core.estimation.lse import (
     EstimatorBatch,
     EstimatorSpec,
     RowData,
-    Solution,
-    _update_body,
     empty_state,
     row_layout,
     row_settings,
-    solve_body,
     solve_settings,
+    update_body,
 )
+from massprops_env.core.estimation.sqrt_information import BodySolution, Solution, solve_body
 from massprops_env.core.physics.dynamics import rk4_sample
 from massprops_env.core.physics.maneuvers import MANEUVERS
 from massprops_env.core.physics.simulate import simulate_maneuver
 
 
+class EstimatorSettings(NamedTuple):
+    """The estimator's settings the loop runs: `RowSettings` ``rows``, `RowLayout`
+    ``layout``, `SolveSettings` ``solving`` and the reduction ``t_red`` (p+1, P+1)."""
+
+    rows: Any
+    layout: Any
+    solving: Any
+    t_red: np.ndarray
+
+
 @njit(cache=True)
-def _estimator_loop(data, start, intervals, solve, rows, layout, solving, state, solution, t_red):
+def _estimator_loop(data, start, intervals, solve, settings, state, solution):
     """``intervals`` estimator updates of body 0: each folds one interval's K samples and (if
     ``solve``) solves.
 
     ``data`` (`RowData` with the I intervals of an episode on its leading axis) holds the
     gyro samples of an episode that starts at rates ``start``, with every interval's moment
     and force; the state (`EstimatorState` of one body) restarts with every episode.
-    ``rows``, ``layout`` and ``solving`` are the estimator's settings. Returns the sum of
-    cond(Phi) (or of R[0, 0]), so no work is optimized away.
+    ``settings`` are the `EstimatorSettings`. Returns the sum of cond(Phi) (or of R[0, 0]),
+    so no work is optimized away.
     """
+    rows, layout, solving, t_red = settings
     n_intervals = data.measured.shape[0]
     history = np.empty((1, 0, state.r_aug.shape[1], state.r_aug.shape[2]))
     total = 0.0
@@ -58,12 +68,12 @@ def _estimator_loop(data, start, intervals, solve, rows, layout, solving, state,
             data.force[i : i + 1],
             data.in_window[i : i + 1],
         )
-        _update_body(one, rows, layout, state, 0, history)
+        update_body(one, rows, layout, state, 0, history)
         if solve:
-            total += solve_body(
-                state.r_aug[0], state.n_rows[0], state.corr[0], t_red, solving,
-                solution.theta[0], solution.sd[0], solution.sv[0], solution.status[0],
-            )  # fmt: skip
+            out = BodySolution(
+                solution.theta[0], solution.sd[0], solution.sv[0], solution.status[0]
+            )
+            total += solve_body(state.r_aug[0], state.n_rows[0], state.corr[0], t_red, solving, out)
         else:
             total += state.r_aug[0, 0, 0]
     return total
@@ -79,10 +89,10 @@ def _estimator_args(measured, start, moment, intervals: int, solve: bool, dt: fl
     solution = Solution(
         np.zeros((1, p)), np.zeros((1, p)), np.zeros((1, p)), np.zeros(1), np.zeros((1, 2))
     )
-    return (
-        data, start, intervals, solve, row_settings(spec, dt), row_layout(spec),
-        solve_settings(spec), empty_state(spec, 1), solution, np.eye(p + 1, 7),
-    )  # fmt: skip
+    settings = EstimatorSettings(
+        row_settings(spec, dt), row_layout(spec), solve_settings(spec), np.eye(p + 1, 7)
+    )
+    return data, start, intervals, solve, settings, empty_state(spec, 1), solution
 
 
 @njit(cache=True)
@@ -191,7 +201,7 @@ def bench_ml(sizes: Sizes, seed: int) -> dict[str, Any]:
     """ms per maximum-likelihood fit of one 60 s triple spin-up (noise seed ``seed``, the
     nominal plant): `core.ml.estimate` whole, its LSE starts included, one body (serial)."""
     from massprops_env.core.estimation.ml import estimate
-    from massprops_env.core.information.bounds import GyroData, OutputErrorModel
+    from massprops_env.core.information.data import GyroData, OutputErrorModel
 
     model = EnvConfig().episode_params().model
     record = simulate_maneuver(
@@ -209,9 +219,9 @@ def bench_map(sizes: Sizes, seed: int) -> dict[str, Any]:
     from agents.evaluate import make_policy
     from agents.rollout import rollout
     from massprops_env.config import INERTIA_ENV_ID, error_preset
-    from massprops_env.core.engine.episodes import stack_recordings
+    from massprops_env.core.engine.recording import stack_recordings
     from massprops_env.core.estimation import map as map_estimator
-    from massprops_env.core.information.bounds import GyroData
+    from massprops_env.core.information.data import GyroData
     from massprops_env.core.world.calibration import JetFiring, Priors
     from massprops_env.vector_env import SaferVectorEnv
 

@@ -10,18 +10,13 @@ from typing import Any
 import numba
 
 from massprops.bench.timing import Sizes, timing
-from massprops_env.core.engine import episodes
+from massprops_env.core.engine import kernel
 
 
-def bench_ppo(sizes: Sizes, train_config: str | None = None) -> dict[str, Any]:
-    """A short PPO run with ``train_config`` (a name of configs/train/ or a path; None: the
-    default): its steps per second and the split of its wall time."""
-    import torch
-    from stable_baselines3 import PPO
+def _timed_vec_env(venv):
+    """``venv`` (an SB3 VecEnv) wrapped so that its ``seconds`` add up the wall time of its
+    reset/step_async/step_wait."""
     from stable_baselines3.common.vec_env import VecEnvWrapper
-
-    from agents.config import load_train_config
-    from agents.train import build_training_env
 
     class TimedVecEnv(VecEnvWrapper):
         """Adds up the wall time of reset/step_async/step_wait of the wrapped VecEnv."""
@@ -49,24 +44,61 @@ def bench_ppo(sizes: Sizes, train_config: str | None = None) -> dict[str, Any]:
             finally:
                 self.seconds += time.perf_counter() - start
 
+    return TimedVecEnv(venv)
+
+
+def _ppo_kwargs(config, sizes: Sizes) -> dict[str, Any]:
+    """The training config's PPO arguments, with ``sizes``' rollout length if it sets one."""
+    kwargs = config.ppo.sb3_kwargs()
+    if sizes.ppo_n_steps is not None:
+        kwargs["n_steps"] = sizes.ppo_n_steps
+        kwargs["batch_size"] = min(kwargs["batch_size"], sizes.ppo_n_steps * config.n_envs)
+    return kwargs
+
+
+def _profile_share(totals: dict[str, float], env_seconds: float, wall: float) -> dict[str, float]:
+    """The share of the run's ``wall`` time (s) in each layer, from the timed ``totals`` and
+    the env's ``env_seconds``."""
+    return {
+        "env: compiled kernel": totals["kernel"] / wall,
+        "env: SaferVectorEnv/EpisodeBatch Python": (totals["vector_step"] - totals["kernel"])
+        / wall,
+        "env: SB3 adapter (per-env info dicts), VecMonitor, resets": (
+            env_seconds - totals["vector_step"]
+        )
+        / wall,
+        "PPO updates (train)": totals["train"] / wall,
+        "rollout collection outside the env (policy forward, buffer)": (
+            wall - env_seconds - totals["train"]
+        )
+        / wall,
+    }
+
+
+def bench_ppo(sizes: Sizes, train_config: str | None = None) -> dict[str, Any]:
+    """A short PPO run with ``train_config`` (a name of configs/train/ or a path; None: the
+    default): its steps per second and the split of its wall time."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.config import load_train_config
+    from agents.train import build_training_env
+
     config = load_train_config(train_config)
     saved_threads = torch.get_num_threads(), numba.get_num_threads()
     torch.set_num_threads(config.torch_threads)
     numba.set_num_threads(config.env_threads)
     try:
-        kwargs = config.ppo.sb3_kwargs()
-        if sizes.ppo_n_steps is not None:
-            kwargs["n_steps"] = sizes.ppo_n_steps
-            kwargs["batch_size"] = min(kwargs["batch_size"], sizes.ppo_n_steps * config.n_envs)
-        venv = TimedVecEnv(build_training_env(config))  # the training's own wrapper stack
+        kwargs = _ppo_kwargs(config, sizes)
+        venv = _timed_vec_env(build_training_env(config))  # the training's own wrapper stack
         model = PPO("MlpPolicy", venv, seed=config.seed, device="cpu", verbose=0, **kwargs)
         totals: dict[str, float] = {}
         timesteps = sizes.ppo_rollouts * config.n_envs * kwargs["n_steps"]
         with (
             timing(model, "train", totals, "train"),
             timing(venv.unwrapped.vector_env, "step", totals, "vector_step"),
-            timing(episodes, "_step_serial", totals, "kernel"),
-            timing(episodes, "_step_parallel", totals, "kernel"),
+            timing(kernel, "step_serial", totals, "kernel"),
+            timing(kernel, "step_parallel", totals, "kernel"),
         ):
             start = time.perf_counter()
             model.learn(total_timesteps=timesteps)
@@ -87,18 +119,5 @@ def bench_ppo(sizes: Sizes, train_config: str | None = None) -> dict[str, Any]:
         "n_steps": kwargs["n_steps"],
         "torch_threads": config.torch_threads,
         "env_threads": config.env_threads,
-        "profile_share": {
-            "env: compiled kernel": totals["kernel"] / wall,
-            "env: SaferVectorEnv/EpisodeBatch Python": (totals["vector_step"] - totals["kernel"])
-            / wall,
-            "env: SB3 adapter (per-env info dicts), VecMonitor, resets": (
-                venv.seconds - totals["vector_step"]
-            )
-            / wall,
-            "PPO updates (train)": totals["train"] / wall,
-            "rollout collection outside the env (policy forward, buffer)": (
-                wall - venv.seconds - totals["train"]
-            )
-            / wall,
-        },
+        "profile_share": _profile_share(totals, venv.seconds, wall),
     }

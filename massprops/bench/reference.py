@@ -15,8 +15,8 @@ from numba import njit
 import massprops_env  # noqa: F401  (registers the ids)
 from massprops.bench.timing import ENV_ID, Sizes, best_rate
 from massprops_env.config import EnvConfig
-from massprops_env.core.engine.episodes import EpisodeBatch
-from massprops_env.core.estimation.lse import COND_CAP, RANK_TOL
+from massprops_env.core.engine.batch import EpisodeBatch
+from massprops_env.core.estimation.lse import COND_CAP, REGRESSOR_RANK_TOL
 from massprops_env.core.physics.dynamics import matrix_entries, rk4_rates
 from massprops_env.core.physics.safer import MAX_JETS_PER_CYCLE
 from massprops_env.policies import scripted_policy
@@ -107,7 +107,7 @@ class ReferenceEnv:
             self.R = np.linalg.qr(np.vstack([self.R, row]), mode="r")
             self.w_prev = w
         u, s, vt = np.linalg.svd(self.R[:6, :6])
-        keep = s > RANK_TOL * s[0]
+        keep = s > REGRESSOR_RANK_TOL * s[0]
         theta = np.zeros(6)
         if s[0] > 0:
             theta = vt[keep].T @ ((u.T @ self.R[:6, 6])[keep] / s[keep])

@@ -16,7 +16,7 @@ Measurements (all on ``MassProps/SaferInertia-v0`` with its default config):
   and the best native vector env rate over it (``vector_over_reference``): the vector env
   against what one core does with about a decision interval's arithmetic, a ratio that
   carries over between machines better than raw rates;
-- the compiled floor: the env's compiled step (`episodes._step_chunk`) for one body in a
+- the compiled floor: the env's compiled step (`kernel.step_chunk`) for one body in a
   numba loop, one thread, no Python per step;
 - the share of a short PPO run (the default training config) spent inside the env.
 
@@ -24,10 +24,9 @@ Diagnostics beside them: per-layer profiles (the engine's kernel timed apart fro
 around it), the N = 16 vector env with the serial kernel forced and, under numba's OpenMP
 layer, N = 16 and 256 in a fresh process with ``OMP_WAIT_POLICY=PASSIVE``.
 
-Throughputs are the best of several repeats (the machine has 2 cores and often runs a
-training job besides; the best repeat is the least disturbed one); each repeat's value is in
-the JSON. The project's speed targets are checked and reported PASS/MISS, with a breakdown of
-where the time goes.
+Throughputs are the best of several repeats (the best repeat is the one least disturbed by
+other work on the machine); each repeat's value is in the JSON. The project's speed targets
+are checked and reported PASS/MISS, with a breakdown of where the time goes.
 
 The parts are the sibling modules (`massprops.bench.envs`, `estimator`, `reference`,
 `ppo`); this module runs them all, checks the targets and prints the report.
@@ -39,8 +38,9 @@ import operator
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 from massprops.bench.envs import (
     MEMORY_ENVS,
@@ -62,7 +62,7 @@ from massprops.bench.reference import (
     bench_reference,
     bench_reference_kernel,
 )
-from massprops.bench.timing import ENV_ID, FULL, MIB, QUICK, machine_info
+from massprops.bench.timing import ENV_ID, FULL, MIB, QUICK, Sizes, machine_info
 from massprops_env.config import EnvConfig
 
 _OPS = {">=": operator.ge, "<=": operator.le, "<": operator.lt}
@@ -125,114 +125,166 @@ class _Progress:
             print(f"[{time.perf_counter() - self.start:6.1f} s] {what}", file=sys.stderr)
 
 
-def run_bench(
-    quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=False, train_config=None
-) -> dict:
-    """Run every measurement; returns the results (what ``--json`` writes). ``train_config``:
-    the training config whose recipe the PPO measurement runs (a name of configs/train/ or a
-    path; None: the default)."""
-    sizes = QUICK if quick else FULL
-    progress = _Progress(quiet)
-    load_start = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    progress("warming up (numba caches)")
-    for n in (1, 16):
-        bench_vector(n, 2, QUICK, seed, profile=False)
-    progress(f"memory of a {MEMORY_ENVS}-env vector env")
-    memory = bench_memory(sizes, seed)
-    progress("single env")
-    single = bench_single(sizes, seed)
+class Measurement(NamedTuple):
+    """One measurement of the bench: its key in the results' ``details`` (and in what
+    `_measure` returns), the progress line before it (None: none), and the call that takes it
+    (``sizes``, ``seed``, ``options``) -> its result."""
+
+    key: str
+    progress: str | None
+    run: Callable[[Sizes, int, dict[str, Any]], Any]
+
+
+def _vector_sizes(sizes: Sizes, seed: int, options: dict[str, Any]) -> dict[int, Any]:
+    progress = options["progress"]
     vector = {}
     for n in VECTOR_SIZES:
         progress(f"vector env, N = {n}")
         vector[n] = bench_vector(n, sizes.vector_steps[n], sizes, seed, profile=n >= 16)
-    progress("vector env, N = 16, serial kernel")
-    serial_16 = bench_vector_serial(16, sizes.vector_steps[16], sizes, seed)
-    passive = None
-    if machine_info()["numba_threading_layer"] == "omp":
-        progress("vector env, N = 16 and 256, OMP_WAIT_POLICY=PASSIVE (subprocess)")
-        passive = bench_vector_passive_wait(sizes, seed)
-    progress("reference (scipy RK45 + numpy estimator)")
-    reference = bench_reference(sizes, seed)
-    progress("compiled floor")
-    floor = bench_floor(sizes, seed)
-    progress("reference kernel (compiled, 1 thread)")
-    reference_kernel = bench_reference_kernel(sizes, seed)
-    progress("estimator update")
-    estimator = bench_estimator(sizes, seed)
-    progress("information: vector env N = 256 with and without it; ML fit")
-    information = bench_information_cost(sizes, seed)
-    progress("posterior: vector env N = 256 in the flight world with and without its priors")
-    posterior = bench_posterior_cost(sizes, seed)
-    ml = bench_ml(sizes, seed)
-    progress("MAP fit of a flight episode")
-    map_fit = bench_map(sizes, seed)
-    machine = machine_info()  # after the parallel kernels ran (threading layer known)
-    ppo = None
-    if not skip_ppo:
-        progress(f"PPO ({train_config or 'default'} training config)")
-        ppo = bench_ppo(sizes, train_config)
-    rates = {n: v["env_steps_per_s"] for n, v in vector.items()}
-    results: dict[str, Any] = {
+    return vector
+
+
+def _passive_wait(sizes: Sizes, seed: int, options: dict[str, Any]) -> dict[str, float] | None:
+    if machine_info()["numba_threading_layer"] != "omp":
+        return None
+    options["progress"]("vector env, N = 16 and 256, OMP_WAIT_POLICY=PASSIVE (subprocess)")
+    return bench_vector_passive_wait(sizes, seed)
+
+
+def _ppo(sizes: Sizes, seed: int, options: dict[str, Any]) -> dict[str, Any] | None:
+    if options["skip_ppo"]:
+        return None
+    train_config = options["train_config"]
+    options["progress"](f"PPO ({train_config or 'default'} training config)")
+    return bench_ppo(sizes, train_config)
+
+
+MEASUREMENTS = (
+    Measurement(
+        "memory", f"memory of a {MEMORY_ENVS}-env vector env", lambda z, s, o: bench_memory(z, s)
+    ),
+    Measurement("single", "single env", lambda z, s, o: bench_single(z, s)),
+    Measurement("vector", None, _vector_sizes),
+    Measurement(
+        "serial_16",
+        "vector env, N = 16, serial kernel",
+        lambda z, s, o: bench_vector_serial(16, z.vector_steps[16], z, s),
+    ),
+    Measurement("passive", None, _passive_wait),
+    Measurement(
+        "reference",
+        "reference (scipy RK45 + numpy estimator)",
+        lambda z, s, o: bench_reference(z, s),
+    ),
+    Measurement("floor", "compiled floor", lambda z, s, o: bench_floor(z, s)),
+    Measurement(
+        "reference_kernel",
+        "reference kernel (compiled, 1 thread)",
+        lambda z, s, o: bench_reference_kernel(z, s),
+    ),
+    Measurement("estimator", "estimator update", lambda z, s, o: bench_estimator(z, s)),
+    Measurement(
+        "information",
+        "information: vector env N = 256 with and without it; ML fit",
+        lambda z, s, o: bench_information_cost(z, s),
+    ),
+    Measurement(
+        "posterior",
+        "posterior: vector env N = 256 in the flight world with and without its priors",
+        lambda z, s, o: bench_posterior_cost(z, s),
+    ),
+    Measurement("ml", None, lambda z, s, o: bench_ml(z, s)),
+    Measurement("map", "MAP fit of a flight episode", lambda z, s, o: bench_map(z, s)),
+    # after the parallel kernels ran (the threading layer is known)
+    Measurement("machine", None, lambda z, s, o: machine_info()),
+    Measurement("ppo", None, _ppo),
+)
+"""Every measurement, in the order the bench takes them (the one list of their keys)."""
+DETAILS = ("single", "vector", "reference", "floor", "reference_kernel", "estimator")
+DETAILS += ("information", "posterior", "ml", "map", "memory", "ppo")
+"""The measurements whose results ``details`` carries, in its order."""
+REFERENCE_DETAILS = ("steps_per_s", "repeats")
+"""The reference's entries in ``details`` (its agreement with the core is reported apart)."""
+
+
+def _measure(sizes: Sizes, seed: int, options: dict[str, Any]) -> dict[str, Any]:
+    """Every `MEASUREMENTS` result by key, after warming up numba's caches."""
+    options["progress"]("warming up (numba caches)")
+    for n in (1, 16):
+        bench_vector(n, 2, QUICK, seed, profile=False)
+    measured = {}
+    for measurement in MEASUREMENTS:
+        if measurement.progress is not None:
+            options["progress"](measurement.progress)
+        measured[measurement.key] = measurement.run(sizes, seed, options)
+    return measured
+
+
+def _summary(m: dict[str, Any]) -> dict[str, Any]:
+    """The headline numbers (what the targets and the report read) of the measurements
+    ``m``."""
+    rates = {n: v["env_steps_per_s"] for n, v in m["vector"].items()}
+    single, reference, floor = m["single"], m["reference"], m["floor"]
+    estimator, ppo = m["estimator"], m["ppo"]
+    kernel_rate = m["reference_kernel"]["steps_per_s"]
+    return {
         "single_steps_per_s": single["steps_per_s"],
         "vector_env_steps_per_s": {str(n): r for n, r in rates.items()},
         "reference_steps_per_s": reference["steps_per_s"],
         "single_over_reference": single["steps_per_s"] / reference["steps_per_s"],
         "compiled_floor_steps_per_s": floor["steps_per_s"],
-        "reference_kernel_steps_per_s": reference_kernel["steps_per_s"],
-        "vector_over_reference": max(rates.values()) / reference_kernel["steps_per_s"],
+        "reference_kernel_steps_per_s": kernel_rate,
+        "vector_over_reference": max(rates.values()) / kernel_rate,
         "vector_best_n": max(rates, key=rates.get),
         "estimator_update_us": estimator["update_us"],
-        "information_step_cost_ratio": information["ratio"],
-        "posterior_step_cost_ratio": posterior["ratio"],
-        "ml_fit_ms": ml["fit_ms"],
-        "map_fit_ms": map_fit["fit_ms"],
+        "information_step_cost_ratio": m["information"]["ratio"],
+        "posterior_step_cost_ratio": m["posterior"]["ratio"],
+        "ml_fit_ms": m["ml"]["fit_ms"],
+        "map_fit_ms": m["map"]["fit_ms"],
         "estimator_update_python_us": estimator["python_update_us"],
         "estimator_fold_us": estimator["fold_us"],
         "rk4_interval_us": estimator["rk4_interval_us"],
         "ppo_env_time_fraction": None if ppo is None else ppo["env_time_fraction"],
         "ppo_steps_per_s": None if ppo is None else ppo["steps_per_s"],
-        "vector_env_4096_memory_mib": memory["increase_mib"],
+        "vector_env_4096_memory_mib": m["memory"]["increase_mib"],
         "vector_1024_over_floor": rates[1024] / floor["steps_per_s"],
         "vector_256_over_single": rates[256] / single["steps_per_s"],
-        "vector_env_16_serial_kernel_steps_per_s": serial_16,
-        "vector_env_omp_passive_steps_per_s": passive,
+        "vector_env_16_serial_kernel_steps_per_s": m["serial_16"],
+        "vector_env_omp_passive_steps_per_s": m["passive"],
         "reference_vs_core": {
             "triple_spin_up_relative_difference": reference["triple_spin_up_relative_difference"],
             "triple_spin_up_eps_percent": reference["triple_spin_up_eps_percent"],
             "rtol": REFERENCE_RTOL,
             "atol": REFERENCE_ATOL,
         },
-        "details": {
-            "single": single,
-            "vector": {str(n): v for n, v in vector.items()},
-            "reference": {k: reference[k] for k in ("steps_per_s", "repeats")},
-            "floor": floor,
-            "reference_kernel": reference_kernel,
-            "estimator": estimator,
-            "information": information,
-            "posterior": posterior,
-            "ml": ml,
-            "map": map_fit,
-            "memory": memory,
-            "ppo": ppo,
-        },
-        "settings": {
-            "quick": quick,
-            "seed": seed,
-            "env_id": ENV_ID,
-            "timing": f"best of {sizes.repeats} repeats (compiled loops: {sizes.micro_repeats})",
-            "sizes": {
-                k: ({str(n): s for n, s in v.items()} if isinstance(v, dict) else v)
-                for k, v in vars(sizes).items()
-            },
-        },
-        "machine": machine,
     }
-    wall = time.perf_counter() - progress.start
-    results["wall_time_s"] = wall
-    load_end = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    results["machine"]["load_average_1min"] = {"start": load_start, "end": load_end}
-    results["targets"] = {
+
+
+def _details(m: dict[str, Any]) -> dict[str, Any]:
+    """The measurements' own results, as ``details`` carries them."""
+    details = {key: m[key] for key in DETAILS}
+    details["vector"] = {str(n): v for n, v in m["vector"].items()}
+    details["reference"] = {k: m["reference"][k] for k in REFERENCE_DETAILS}
+    return details
+
+
+def _settings(quick: bool, seed: int, sizes: Sizes) -> dict[str, Any]:
+    return {
+        "quick": quick,
+        "seed": seed,
+        "env_id": ENV_ID,
+        "timing": f"best of {sizes.repeats} repeats (compiled loops: {sizes.micro_repeats})",
+        "sizes": {
+            k: ({str(n): s for n, s in v.items()} if isinstance(v, dict) else v)
+            for k, v in vars(sizes).items()
+        },
+    }
+
+
+def _target_results(results: dict[str, Any], quick: bool) -> dict[str, Any]:
+    """Each of `TARGETS` against ``results``: its value, the bound, met or not, and whether
+    it applies (the wall time does not in a quick run)."""
+    return {
         t.key: {
             "value": results[t.key],
             "target": f"{t.op} {t.bound:g}",
@@ -241,6 +293,30 @@ def run_bench(
         }
         for t in TARGETS
     }
+
+
+def _load_average() -> float | None:
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+
+
+def run_bench(
+    quick: bool = False, skip_ppo: bool = False, seed: int = 0, quiet=False, train_config=None
+) -> dict:
+    """Run every measurement; returns the results (what ``--json`` writes). ``train_config``:
+    the training config whose recipe the PPO measurement runs (a name of configs/train/ or a
+    path; None: the default)."""
+    sizes = QUICK if quick else FULL
+    progress = _Progress(quiet)
+    load_start = _load_average()
+    options = {"progress": progress, "skip_ppo": skip_ppo, "train_config": train_config}
+    measured = _measure(sizes, seed, options)
+    results: dict[str, Any] = _summary(measured)
+    results["details"] = _details(measured)
+    results["settings"] = _settings(quick, seed, sizes)
+    results["machine"] = measured["machine"]
+    results["wall_time_s"] = time.perf_counter() - progress.start
+    results["machine"]["load_average_1min"] = {"start": load_start, "end": _load_average()}
+    results["targets"] = _target_results(results, quick)
     return results
 
 
@@ -329,12 +405,12 @@ def _number(value: float | None, unit: str = "") -> str:
     return f"{text} {unit}".rstrip()
 
 
-def format_report(results: dict[str, Any]) -> str:
-    """The printed table: measurements, targets, PASS/MISS, the machine and the profiles."""
-    r, m, s, d = results, results["machine"], results["settings"], results["details"]
+def _header(results: dict[str, Any]) -> list[str]:
+    """What was run and where: the sizes, the timing, the machine and its load."""
+    m, s = results["machine"], results["settings"]
     versions = ", ".join(f"{k} {v}" for k, v in m["versions"].items())
     load = m["load_average_1min"]
-    lines = [
+    return [
         f"massprops bench ({'quick, reduced sizes' if s['quick'] else 'default sizes'}; "
         f"{s['env_id']}, default config)",
         f"timing: {s['timing']}; random actions sampled before the timed loops",
@@ -345,21 +421,30 @@ def format_report(results: dict[str, Any]) -> str:
         "(other work on the machine slows every number)",
         "",
     ]
+
+
+def _measurement_rows(results: dict[str, Any]) -> list[tuple[str, str]]:
+    """(label, value) of every measurement the table shows."""
+    r, d = results, results["details"]
     ref = r["reference_vs_core"]
     rows = [("single env steps/s (gym.make + wrappers, resets)", _number(r["single_steps_per_s"]))]
     rows += [
         (f"vector env N={n} env-steps/s (autoresets)", _number(rate))
         for n, rate in r["vector_env_steps_per_s"].items()
     ]
-    rows += [
+    rows.append(
         (
             "vector env N=16 env-steps/s, serial kernel forced",
             _number(r["vector_env_16_serial_kernel_steps_per_s"]),
-        ),
-        *(
-            (f"vector env N={n} env-steps/s, OMP_WAIT_POLICY=PASSIVE", _number(rate))
-            for n, rate in (r["vector_env_omp_passive_steps_per_s"] or {}).items()
-        ),
+        )
+    )
+    rows += [
+        (f"vector env N={n} env-steps/s, OMP_WAIT_POLICY=PASSIVE", _number(rate))
+        for n, rate in (r["vector_env_omp_passive_steps_per_s"] or {}).items()
+    ]
+    ppo_config = (d["ppo"] or {}).get("train_config", "default")
+    return [
+        *rows,
         (
             f"reference steps/s (RK45 rtol {ref['rtol']:g} atol {ref['atol']:g}, numpy LSE)",
             _number(r["reference_steps_per_s"]),
@@ -396,14 +481,13 @@ def format_report(results: dict[str, Any]) -> str:
             f"MAP fit iterations (flight triple spin-up), converged {d['map']['converged']}",
             str(d["map"]["iterations"]),
         ),
-        (
-            f"PPO steps/s ({(d['ppo'] or {}).get('train_config', 'default')} training config, "
-            "short run)",
-            _number(r["ppo_steps_per_s"]),
-        ),
+        (f"PPO steps/s ({ppo_config} training config, short run)", _number(r["ppo_steps_per_s"])),
     ]
-    rows = [(label, value, "") for label, value in rows]
-    targets = r["targets"]
+
+
+def _target_rows(targets: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """(label, value, goal and PASS/MISS) of every target."""
+    rows = []
     for t in TARGETS:
         info = targets[t.key]
         if not info["applies"]:
@@ -414,55 +498,89 @@ def format_report(results: dict[str, Any]) -> str:
             status = "PASS" if info["met"] else "MISS"
         goal = f"{t.op} {t.bound:g} {t.unit}".rstrip()
         rows.append((t.label, _number(info["value"], t.unit), f"{goal:<14}{status}"))
-    width = max(len(row[0]) for row in rows) + 2
-    lines.append(f"{'measurement':<{width}}{'value':>13}   target")
-    lines += [f"{label:<{width}}{value:>13}   {target}".rstrip() for label, value, target in rows]
-    missed = [
+    return rows
+
+
+def _missed(targets: dict[str, Any]) -> list[str]:
+    """The labels of the targets that apply and are missed."""
+    return [
         t.label for t in TARGETS if targets[t.key]["applies"] and targets[t.key]["met"] is False
     ]
+
+
+def _table(results: dict[str, Any]) -> list[str]:
+    """The measurements and targets as one table, and the verdict."""
+    rows = [(label, value, "") for label, value in _measurement_rows(results)]
+    rows += _target_rows(results["targets"])
+    width = max(len(row[0]) for row in rows) + 2
+    lines = [f"{'measurement':<{width}}{'value':>13}   target"]
+    lines += [f"{label:<{width}}{value:>13}   {target}".rstrip() for label, value, target in rows]
+    missed = _missed(results["targets"])
     lines.append("")
     lines.append(
         f"MISSED {len(missed)} target(s): {'; '.join(missed)}" if missed else "All targets met."
     )
-    lines += ["", "Where the time goes (profiles: one run each with the layers timed, noisier)"]
+    return lines
 
-    def section(title: str, parts: dict[str, float], unit: str) -> None:
-        total = sum(parts.values())
-        lines.append(f"  {title}: {total:.1f} {unit}")
-        lines.extend(
-            f"    {value:9.2f} {unit}  {100 * value / total:5.1f} %  {name}"
-            for name, value in parts.items()
-        )
 
-    section("single env, per step", d["single"]["profile_us_per_step"], "us")
-    for n, v in d["vector"].items():
-        if "profile_us_per_env_step" in v:
-            section(f"vector env N={n}, per env-step", v["profile_us_per_env_step"], "us")
+def _section(title: str, parts: dict[str, float], unit: str) -> list[str]:
+    """One profile: its total and each part with its share."""
+    total = sum(parts.values())
+    return [f"  {title}: {total:.1f} {unit}"] + [
+        f"    {value:9.2f} {unit}  {100 * value / total:5.1f} %  {name}"
+        for name, value in parts.items()
+    ]
+
+
+def _floor_parts(results: dict[str, Any]) -> dict[str, float]:
+    """The compiled floor's step split into the parts timed in their own compiled loops."""
+    r = results
     floor_us = 1e6 / r["compiled_floor_steps_per_s"]
     fold, update, rk4 = r["estimator_fold_us"], r["estimator_update_us"], r["rk4_interval_us"]
-    section(
+    return {
+        "estimator: 50 rows built and folded (block Householder)": fold,
+        "estimator: solve (SVD, SDs)": update - fold,
+        "dynamics: 50 samples of RK4": rk4,
+        "rest (jet select, gyro, reward, observation)": max(floor_us - update - rk4, 0.0),
+    }
+
+
+def _ppo_lines(ppo: dict[str, Any]) -> list[str]:
+    """The PPO run's sizes, rate and threads, and where its time went."""
+    rollouts = ppo["timesteps"] // (ppo["n_envs"] * ppo["n_steps"])
+    line = (
+        f"  PPO ({ppo.get('train_config', 'default')} config), one run (not repeated): "
+        f"{ppo['timesteps']} steps = {ppo['n_envs']} envs x {ppo['n_steps']} steps x "
+        f"{rollouts} rollouts in {ppo['wall_s']:.1f} s ({ppo['steps_per_s']:,.0f} steps/s; "
+        f"{ppo.get('n_epochs', '?')} epochs of {ppo.get('batch_size', '?')}-sample "
+        f"minibatches); torch threads {ppo['torch_threads']}, env threads "
+        f"{ppo['env_threads']}"
+    )
+    return [line] + [f"    {100 * v:5.1f} %  {k}" for k, v in ppo["profile_share"].items()]
+
+
+def _profiles(results: dict[str, Any]) -> list[str]:
+    """Where the time goes: the single and vector envs' layers, the floor's parts, PPO."""
+    d = results["details"]
+    lines = ["", "Where the time goes (profiles: one run each with the layers timed, noisier)"]
+    lines += _section("single env, per step", d["single"]["profile_us_per_step"], "us")
+    for n, v in d["vector"].items():
+        if "profile_us_per_env_step" in v:
+            lines += _section(f"vector env N={n}, per env-step", v["profile_us_per_env_step"], "us")
+    lines += _section(
         "compiled floor, per step (parts timed in their own compiled loops)",
-        {
-            "estimator: 50 rows built and folded (block Householder)": fold,
-            "estimator: solve (SVD, SDs)": update - fold,
-            "dynamics: 50 samples of RK4": rk4,
-            "rest (jet select, gyro, reward, observation)": max(floor_us - update - rk4, 0.0),
-        },
+        _floor_parts(results),
         "us",
     )
-    ppo = d["ppo"]
-    if ppo is not None:
-        rollouts = ppo["timesteps"] // (ppo["n_envs"] * ppo["n_steps"])
-        lines.append(
-            f"  PPO ({ppo.get('train_config', 'default')} config), one run (not repeated): "
-            f"{ppo['timesteps']} steps = {ppo['n_envs']} envs x {ppo['n_steps']} steps x "
-            f"{rollouts} rollouts in {ppo['wall_s']:.1f} s ({ppo['steps_per_s']:,.0f} steps/s; "
-            f"{ppo.get('n_epochs', '?')} epochs of {ppo.get('batch_size', '?')}-sample "
-            f"minibatches); torch threads {ppo['torch_threads']}, env threads "
-            f"{ppo['env_threads']}"
-        )
-        lines.extend(f"    {100 * v:5.1f} %  {k}" for k, v in ppo["profile_share"].items())
-    if missed:
-        lines += ["", "Why the missed targets are missed", *_diagnosis(r)]
-    lines.append(f"\nwall time {r['wall_time_s']:.1f} s")
+    if d["ppo"] is not None:
+        lines += _ppo_lines(d["ppo"])
+    return lines
+
+
+def format_report(results: dict[str, Any]) -> str:
+    """The printed table: measurements, targets, PASS/MISS, the machine and the profiles."""
+    lines = _header(results) + _table(results) + _profiles(results)
+    if _missed(results["targets"]):
+        lines += ["", "Why the missed targets are missed", *_diagnosis(results)]
+    lines.append(f"\nwall time {results['wall_time_s']:.1f} s")
     return "\n".join(lines)

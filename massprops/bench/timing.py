@@ -1,7 +1,7 @@
 """What every part of the bench shares: the work sizes, the timing helpers, the machine.
 
-Throughputs are the best of several repeats (the machine has 2 cores and often runs a
-training job besides; the best repeat is the least disturbed one).
+Throughputs are the best of several repeats (the best repeat is the one least disturbed by
+other work on the machine).
 """
 
 from __future__ import annotations

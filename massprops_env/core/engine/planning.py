@@ -3,7 +3,7 @@ that carry the running posterior of `running_posterior`, advanced under candidat
 
 A twin is the nominal plant (Table 2's inertia, c.m. and jets, no calibration error) from
 rest, flown under the commands its env fired, with the same running sums the env's step
-keeps for the true plant (`episodes.InformationState`'s posterior arrays): so its bound is
+keeps for the true plant (`state.InformationState`'s posterior arrays): so its bound is
 what the data so far would bound if the plant were nominal. A planner copies the twins once
 per candidate command (`repeat_twins`), advances each copy over the interval under its
 command and over the coast to the episode's end (`advance_twins`, the coast sampled sparsely,
@@ -13,7 +13,7 @@ each sample standing for ``weight`` gyro samples), and scores the copies' bounds
 A weak Gaussian prior on the mass properties themselves (relative SD ``prior_sd`` of each
 group's norm, added to the sums' inertia and c.m. block by `restart_twins`) keeps J_B
 invertible before the data determine the inertia, so that every candidate has a finite
-score from the first step; at 100 % relative SD it moves a 1 % bound by about 1e-4 of itself.
+score from the first step, and is weak enough to leave the bound of informative data as it is.
 """
 
 from __future__ import annotations
@@ -24,25 +24,28 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from massprops_env.core.engine.episodes import (
-    InformationState,
-    _body_posterior,
-    _information_state,
-    _posterior_tables,
-    _posterior_units,
+from massprops_env.core.engine.posterior import (
+    INTERVAL_COLUMNS,
+    IntervalBuffers,
+    IntervalPlant,
+    PosteriorStep,
+    advance_posterior,
+    body_posterior,
+    information_state,
+    posterior_tables,
+    posterior_units,
+    posterior_work,
     set_vectors,
 )
+from massprops_env.core.engine.state import INERTIA_ENTRIES, InformationState
 from massprops_env.core.information.running_posterior import (
     PriorSettings,
     UnitTables,
-    interval_posterior,
-    new_posterior_work,
-    open_units,
     posterior_figures,
     restart_posterior,
     unit_factors,
 )
-from massprops_env.core.physics.dynamics import Held, Integration, rk4_sensitivity_samples
+from massprops_env.core.physics.dynamics import Held, Integration
 from massprops_env.core.world.calibration import Priors, jet_geometry
 
 
@@ -72,7 +75,7 @@ class TwinModel(NamedTuple):
 
 
 class Twins(NamedTuple):
-    """B twins: their rates (B, 3), rad/s, and their `episodes.InformationState` (the
+    """B twins: their rates (B, 3), rad/s, and their `state.InformationState` (the
     sensitivity integrator's state and the running posterior)."""
 
     w: np.ndarray
@@ -82,16 +85,16 @@ class Twins(NamedTuple):
 def make_twins(
     params, table, priors: Priors, prior_sd: float, batch: int
 ) -> tuple[TwinModel, Twins]:
-    """The `TwinModel` of episodes ``params`` (`episodes.EpisodeParams`) with action ``table``
+    """The `TwinModel` of episodes ``params`` (`params.EpisodeParams`) with action ``table``
     (`jet_select.ActionTable`) under ``priors``, and ``batch`` twins at rest. Raises
     ValueError if no prior is nonzero or ``prior_sd`` is not positive."""
     if not priors.any:
         raise ValueError("the posterior planner needs priors on the calibration (some nonzero SD)")
     if not (np.isfinite(prior_sd) and prior_sd > 0):
         raise ValueError(f"prior_sd={prior_sd!r}: must be positive")
-    params = dataclasses.replace(params, priors=priors, information=True)
-    units = _posterior_units(params, table)
-    tables = _posterior_tables(units, params)
+    params = dataclasses.replace(params, priors=priors, track_information=True)
+    units = posterior_units(params, table)
+    tables = posterior_tables(units, params)
     nominal = params.model.nominal
     n_com = 3 if params.estimator.estimate_com else 0
     theta = np.asarray(nominal.theta[: 6 + n_com], dtype=float)
@@ -112,7 +115,7 @@ def make_twins(
         set_force=set_force,
         units=UnitTables(tables["set_units"], tables["unit_jet_count"], tables["unit_rank"]),
         prior=PriorSettings(
-            priors.gyro_scale,
+            priors.gyro_scale_error,
             priors.gyro_misalignment,
             priors.gyro_bias,
             priors.torque,
@@ -122,7 +125,7 @@ def make_twins(
         ),
         theta_prior=noise_var / (prior_sd * norms) ** 2,
     )
-    information = _information_state(params, batch, units)
+    information = information_state(params, batch, units)
     information.unit_factor[:] = unit_factors(priors, geometry, com, units.unit_jets)
     information.set_moment[:] = set_moment
     information.set_force[:] = set_force
@@ -142,7 +145,7 @@ def restart_twins(twins: Twins, model: TwinModel) -> None:
 @njit(cache=True)
 def _restart(information, torque, theta_prior):
     for b in range(information.posterior_gram.shape[0]):
-        post = _body_posterior(information, b)
+        post = body_posterior(information, b)
         restart_posterior(post, torque)
         for i in range(theta_prior.shape[0]):
             post.gram[i, i] += theta_prior[i]
@@ -170,13 +173,11 @@ def advance_twins(
     times in the sums. Returns each twin's peak |w| over them, rad/s (B,)."""
     peak = np.zeros(twins.w.shape[0])
     _advance(
-        twins.w,
-        twins.information,
+        twins,
         model,
         np.ascontiguousarray(set_index, dtype=np.int64),
         np.ascontiguousarray(samples, dtype=np.int64),
-        float(dt),
-        int(n_substeps),
+        Integration(float(dt), int(n_substeps)),
         float(weight),
         peak,
     )
@@ -184,51 +185,36 @@ def advance_twins(
 
 
 @njit(cache=True)
-def _advance(w, information, model, set_index, samples, dt, n_substeps, weight, peak):
+def _advance(twins, model, set_index, samples, integration, weight, peak):
+    w, information = twins.w, twins.information
     n_theta = model.theta.shape[0]
-    n = n_theta + 6
-    n_slots = information.slot_state.shape[1]
+    n = n_theta + INTERVAL_COLUMNS
     most = max(samples.max(), 1) if samples.shape[0] > 0 else 1
-    work = new_posterior_work(n, most, n_slots, 12 + 3 * n_slots + n_theta)
-    integration = Integration(dt, n_substeps)
+    step = PosteriorStep(
+        integration,
+        n_theta - INERTIA_ENTRIES,
+        model.units,
+        model.prior,
+        posterior_work(n_theta, most, information.slot_state.shape[1]),
+        weight,
+    )
+    plant = IntervalPlant(model.inertia, model.inertia_inv, np.eye(3))
     zero = np.zeros(3)
     forcing = np.eye(3)
     scratch = np.empty((4, 3, n + 3))
-    inertia = model.inertia
     for b in range(w.shape[0]):
         k = samples[b]
         if k <= 0:
             continue
         s = set_index[b]
-        post = _body_posterior(information, b)
-        open_units(post, s, model.units.set_units)
-        momentum = information.sens_momentum[b]
-        for r in range(3):  # the interval's Y = 0 and Phi = I (held as I Phi)
-            for c in range(3):
-                momentum[r, n_theta + c] = 0.0
-                momentum[r, n_theta + 3 + c] = inertia[r, c]
         held = (
             Held(model.set_moment[s], model.set_force[s], forcing)
             if s >= 0
             else Held(zero, zero, forcing)
         )
         rates = np.empty((k, 3))
-        rows = np.empty((n, 3 * k))
-        rk4_sensitivity_samples(
-            w[b],
-            momentum,
-            inertia,
-            model.inertia_inv,
-            held,
-            integration,
-            n_theta - 6,
-            rates,
-            rows,
-            scratch,
-        )
-        interval_posterior(
-            rows, rates, np.eye(3), n_theta, s, model.units, model.prior, post, work, weight
-        )
+        buffers = IntervalBuffers(rates, np.empty((n, 3 * k)), scratch)
+        advance_posterior(w[b], information, b, s, plant, held, buffers, step)
         top = 0.0
         for i in range(k):
             top = max(top, np.sqrt(rates[i, 0] ** 2 + rates[i, 1] ** 2 + rates[i, 2] ** 2))
@@ -243,12 +229,10 @@ def twin_figures(twins: Twins, model: TwinModel) -> np.ndarray:
 
 @njit(cache=True)
 def _figures(information, model):
-    n_theta = model.theta.shape[0]
-    n_slots = information.slot_state.shape[1]
-    work = new_posterior_work(n_theta + 6, 1, n_slots, 12 + 3 * n_slots + n_theta)
+    work = posterior_work(model.theta.shape[0], 1, information.slot_state.shape[1])
     for b in range(information.posterior_gram.shape[0]):
         posterior_figures(
-            _body_posterior(information, b),
+            body_posterior(information, b),
             model.theta,
             model.inertia_inv,
             model.units,

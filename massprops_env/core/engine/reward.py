@@ -1,11 +1,14 @@
 """How the env scores a decision interval: the reward's mode, weights and caps (SI units, eps
-and bounds in percent). See `episodes` for the formula."""
+and bounds in percent). See `batch` for the formula."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-REWARD_MODES = ("lse", "information", "posterior")
+from massprops_env.core.engine.objective import OBJECTIVES, objective_name
+
+REWARD_MODES = OBJECTIVES
+"""The reward's modes: the objectives (`objective.Objective`)."""
 
 
 def check(ok: bool, name: str, value, why: str) -> None:
@@ -19,11 +22,12 @@ class RewardParams:
     """How a decision interval is scored (the reward formula above).
 
     Attributes:
-        mode: "lse" (the decrease of log10 cond(Phi) and log10 eps of the onboard LSE),
-            "information" (the decrease of log10 of the Cramér–Rao bound of the data so far;
-            needs the information tracked) or "posterior" (the decrease of the mean log10 of
-            the posterior bounds posterior_I, posterior_shape and, with the c.m.,
-            posterior_R; needs the information tracked and priors on the calibration).
+        mode: an objective (`objective.Objective`): "lse" (the decrease of log10 cond(Phi)
+            and log10 eps of the onboard LSE), "crlb" (the decrease of log10 of the
+            Cramér–Rao bound of the data so far; needs the information tracked) or
+            "posterior" (the decrease of the mean log10 of the posterior bounds posterior_I,
+            posterior_shape and, with the c.m., posterior_R; needs the information tracked
+            and priors on the calibration).
         cond_weight: weight of the decrease of log10 cond(Phi) ("lse" mode).
         error_weight: weight of the decrease of log10 eps, or of log10 of the bound (both in
             percent).
@@ -44,7 +48,7 @@ class RewardParams:
     error_cap_percent: float = 100.0
 
     def __post_init__(self) -> None:
-        check(self.mode in REWARD_MODES, "mode", self.mode, f"must be one of {REWARD_MODES}")
+        object.__setattr__(self, "mode", objective_name(self.mode, "mode"))
         for name in ("cond_weight", "error_weight", "propellant_cost", "rate_limit_penalty"):
             check(getattr(self, name) >= 0, name, getattr(self, name), "must be non-negative")
         for name in ("log10_cond_cap", "error_floor_percent", "error_cap_percent"):

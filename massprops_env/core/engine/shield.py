@@ -227,9 +227,7 @@ def jet_force_error(thrust: float, errors: ErrorSources) -> float:
 def disturbance_torque_bound(errors: ErrorSources) -> float:
     """The largest disturbance torque `errors.draw_errors` can give, N m (the sum of the
     three magnitudes: each is a constant torque along its own direction)."""
-    return float(
-        errors.gravity_gradient_torque + errors.aerodynamic_torque + errors.solar_pressure_torque
-    )
+    return float(errors.gravity_gradient_torque + errors.aero_torque + errors.solar_torque)
 
 
 def _jet_geometry(model: SaferModel) -> tuple[np.ndarray, np.ndarray]:
@@ -354,7 +352,7 @@ def shield_mask(
 
 def _descending(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The three columns of ``values`` (..., 3) in descending order, row by row: the values
-    np.sort gives, by a sorting network of minima and maxima (a tenth of its time here)."""
+    np.sort gives, by a sorting network of minima and maxima (faster for three)."""
     a, b, c = values[..., 0], values[..., 1], values[..., 2]
     low, high = np.minimum(a, b), np.maximum(a, b)
     return np.maximum(high, c), np.maximum(low, np.minimum(high, c)), np.minimum(low, c)
@@ -523,30 +521,11 @@ class RateShield:
                 mode's bounds depend on it; the multidiscrete ones assume every part fires).
             time_left: t_end - t of each body (B,), s.
         """
-        lam = self.envelope.lambda_min
-        torque = self.disturbance_torque
+        limits = (h_norm, self.bounds, self.envelope.lambda_min, self.rate_limit, self.interval)
+        state = {"rate_norm": rate_norm, "disturbance_torque": self.disturbance_torque}
         if self.mode == "discrete":
-            return shield_mask(
-                h_norm,
-                self.bounds,
-                lam,
-                self.rate_limit,
-                self.interval,
-                rate_norm=rate_norm,
-                jets_allowed=jets_allowed,
-                disturbance_torque=torque,
-                time_left=time_left,
-            )
-        return multidiscrete_shield_mask(
-            h_norm,
-            self.bounds,
-            lam,
-            self.rate_limit,
-            self.interval,
-            rate_norm=rate_norm,
-            disturbance_torque=torque,
-            time_left=time_left,
-        )
+            return shield_mask(*limits, **state, jets_allowed=jets_allowed, time_left=time_left)
+        return multidiscrete_shield_mask(*limits, **state, time_left=time_left)
 
     def allows(self, masks: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Whether each body's action passes its mask (B,) bool: ``masks`` (B, 13) and

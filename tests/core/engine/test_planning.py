@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from massprops_env.core.engine.episodes import EpisodeBatch
+from massprops_env.core.engine.batch import EpisodeBatch
 from massprops_env.core.engine.planning import (
     advance_twins,
     make_twins,
@@ -16,14 +16,19 @@ from massprops_env.core.engine.planning import (
 )
 from massprops_env.core.world.calibration import Priors
 from massprops_env.core.world.errors import ErrorSources
-from tests.core.information.test_running_posterior import MODEL, PRIORS
-from tests.core.information.test_running_posterior import _params as _flight_params
+from tests.core.information.fixtures import ENGINE_MODEL as MODEL
+from tests.core.information.fixtures import PRIORS
+from tests.core.information.fixtures import engine_params as _flight_params
 
 
 def _params(estimate_com=False):
     """The nominal plant in the clean world, the flight priors, propellant to spare."""
     return _flight_params(
-        estimate_com, errors=ErrorSources(), plant="nominal", jet_budget=1000.0, record=False
+        estimate_com,
+        errors=ErrorSources(),
+        plant="nominal",
+        jet_budget=1000.0,
+        record_episode=False,
     )
 
 

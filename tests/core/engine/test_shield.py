@@ -267,7 +267,7 @@ def test_a_disturbance_torque_is_budgeted_until_the_horizon():
     # A torque a hundred times Table 6's (0.1 N m against 7e-4) along each body's minor axis.
     minor = np.linalg.eigh(np.array([p.inertia for p in EXTREMES]))[1][:, :, 0]
     torque = 0.1 * minor
-    errors = ErrorSources(aerodynamic_torque=0.1)
+    errors = ErrorSources(aero_torque=0.1)
     assert disturbance_torque_bound(errors) == pytest.approx(0.1)
     peak, _ = _fly(
         EXTREMES, _minor_axis, np.random.default_rng(8), firing=60, torque=torque, horizon=60
@@ -407,7 +407,7 @@ def test_the_fired_set_bound_is_the_largest_sum_over_the_sets_the_rules_fire():
 
 
 def test_the_engines_shield_is_the_functions_of_this_module():
-    jets = ErrorSources(thrust_error=0.05, aerodynamic_torque=1e-3)
+    jets = ErrorSources(thrust_error=0.05, aero_torque=1e-3)
     shield = RateShield.build(MODEL, TABLE, POPULATION, jets, RATE_LIMIT, 1.0, 60.0)
     np.testing.assert_array_equal(
         shield.bounds, command_moment_bounds(MODEL, TABLE, ENVELOPE, jets)
@@ -463,5 +463,5 @@ def test_an_envelope_covers_the_plants_inside_it_only():
 def test_a_disturbance_that_alone_passes_the_limit_is_refused():
     with pytest.raises(ValueError, match="disturbance torques"):
         RateShield.build(
-            MODEL, TABLE, ENVELOPE, ErrorSources(aerodynamic_torque=0.25), RATE_LIMIT, 1.0, 60.0
+            MODEL, TABLE, ENVELOPE, ErrorSources(aero_torque=0.25), RATE_LIMIT, 1.0, 60.0
         )

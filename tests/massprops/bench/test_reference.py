@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from massprops.bench import reference
-from massprops_env.core.estimation.lse import relative_error
+from massprops_env.core.estimation.metrics import relative_error
 from massprops_env.core.physics.maneuvers import MANEUVERS
 from massprops_env.core.physics.params import inertia_to_theta
 from massprops_env.core.physics.safer import TABLE2_INERTIA

@@ -1,34 +1,16 @@
-"""The episode engine on its own parameters, without the Gymnasium layer."""
+"""`EpisodeBatch`: the episode engine on its own parameters, without the Gymnasium layer."""
 
 import math
 
 import numpy as np
 import pytest
 
-from massprops_env.core.engine.episodes import EpisodeBatch, EpisodeParams, RewardParams
+from massprops_env.core.engine.batch import EpisodeBatch
+from massprops_env.core.engine.reward import RewardParams
 from massprops_env.core.estimation.lse import EstimatorSpec, estimate_batch
 from massprops_env.core.physics.maneuvers import MANEUVERS
-from massprops_env.core.physics.params import GyroParams
-from massprops_env.core.physics.safer import SaferModel
 from massprops_env.core.physics.simulate import simulate_maneuver
-from massprops_env.core.world.plants import PlantDistribution
-
-
-def _params(noise_sd=0.0, **overrides) -> EpisodeParams:
-    model = SaferModel(gyro=GyroParams(noise_sd=noise_sd))
-    fields = {
-        "model": model,
-        "estimator": EstimatorSpec(),
-        "plants": PlantDistribution(model.nominal),
-        "plant": "nominal",
-        **overrides,
-    }
-    return EpisodeParams(**fields)
-
-
-def test_derived_sizes():
-    params = _params(decision_interval=0.5, duration=30.0)
-    assert params.samples_per_step == 25 and params.max_steps == 60
+from tests.core.engine.test_params import _params
 
 
 def test_triple_spin_up_through_the_engine_equals_the_batch_estimator():
@@ -63,34 +45,6 @@ def test_the_return_is_a_function_of_the_final_cond_and_error():
     assert total == pytest.approx(expected, rel=1e-9)
 
 
-@pytest.mark.parametrize(
-    ("overrides", "message"),
-    [
-        ({"plant": "random"}, "plant='random'"),
-        ({"action_mode": "continuous"}, "action_mode='continuous'"),
-        ({"decision_interval": 0.015}, "decision_interval=0.015: must be a whole number"),
-        ({"duration": 60.5}, "duration=60.5: must be a whole number"),
-        ({"rate_limit": 0.0}, "rate_limit=0.0: must be positive"),
-        ({"jet_budget": -1.0}, "jet_budget=-1.0"),
-        ({"n_substeps": 0}, "n_substeps=0"),
-        ({"plant": "population"}, 'population=None: must be given for plant="population"'),
-        ({"plant": "list"}, "plant_list=.0 plants.: must hold at least one plant"),
-        ({"plant_list": ("table2",)}, "plant_list=.*must hold MassProperties only"),
-        ({"rate_shield": 1}, "rate_shield=1: must be true or false"),
-    ],
-)
-def test_bad_params_name_the_field(overrides, message):
-    with pytest.raises(ValueError, match=message):
-        _params(**overrides)
-
-
-def test_bad_reward_params_name_the_field():
-    with pytest.raises(ValueError, match="error_floor_percent"):
-        RewardParams(error_floor_percent=200.0)
-    with pytest.raises(ValueError, match="cond_weight=-1"):
-        RewardParams(cond_weight=-1)
-
-
 def test_a_shield_over_a_population_that_is_not_positive_definite_is_refused_naming_it():
     from massprops_env.core.physics.params import MassProperties
     from massprops_env.core.world.population import CrewPopulation
@@ -122,3 +76,31 @@ def test_the_shield_masks_from_the_simulated_bodys_momentum_and_rate():
     np.testing.assert_array_equal(engine.shield_masks()[:, 1:7], expected)
     assert engine.shield_masks()[:, 0].all()  # coasting is always allowed
     assert not expected.all() and expected.any()  # spun up to where it matters
+
+
+def test_the_serial_and_the_parallel_kernel_step_alike():
+    """The threshold between the kernels is the batch's parameter; both give the same
+    numbers."""
+    params = _params(noise_sd=math.radians(0.1))
+    engines = [EpisodeBatch(params, 3, parallel_min_batch=m) for m in (1, 4)]
+    actions = np.array([1, 5, 9])
+    for engine in engines:
+        engine.reset([0, 1, 2], [np.random.default_rng(s) for s in range(3)])
+        for _ in range(4):
+            out = engine.step(actions)
+    np.testing.assert_array_equal(engines[0].theta_hat, engines[1].theta_hat)
+    np.testing.assert_array_equal(engines[0].score, engines[1].score)
+    assert out.obs.shape == (3, engines[1].obs_size)
+
+
+def test_action_masks_and_the_info_mask_agree():
+    engine = EpisodeBatch(_params(jet_budget=2.0), 2)
+    engine.reset([0, 1], [np.random.default_rng(s) for s in range(2)])
+    engine.step(np.array([1, 0]))  # body 0 fires, body 1 coasts
+    allowed = engine.jets_allowed()
+    assert allowed[1] == 2 and allowed[0] < 2
+    masks = engine.action_masks()
+    expected = engine.table.requested_jets[None, :] <= allowed[:, None]
+    np.testing.assert_array_equal(masks, expected)
+    np.testing.assert_array_equal(engine.info([0, 1])["action_mask"], masks)
+    np.testing.assert_array_equal(engine.info_one(1)["action_mask"], masks[1])
