@@ -6,8 +6,8 @@ Gyro bias, by the momentum equation (`estimate_with_bias`)
 The gyro reads w_m = w + b with b constant, the body at rest at t_0. The paper's energy
 equation cannot carry b at the gyro's noise: in 1/2 (w_m-b)^T I (w_m-b) = int (w_m-b)^T M dt
 the bias terms -w_m . I b + b . int M dt nearly cancel (from rest I w ~ int M dt), leaving b
-only in the small gyroscopic part, and a least-squares bias from it at 0.1 deg/s noise is
-hundreds of times the bias. The momentum equation from rest keeps it in plain sight:
+only in the small gyroscopic part, and a least-squares bias from it at the paper's gyro noise
+is far larger than the bias. The momentum equation from rest keeps it in plain sight:
 
     I (w_m,k - b) + int_0^t_k (w_m - b) x I (w_m - b) dt = int_0^t_k (M - R x F) dt,
 
@@ -32,10 +32,10 @@ Not the energy equation. With its moments free, chi(w) theta = sum_c W_c . m_c (
 integral of w over the intervals of c) has a second exact null direction besides the scale:
 d/dt 1/2 w^T I^2 w = (I w) . (I w') = (I w) . m = w . (I m) because (I w) . (w x I w) = 0, so
 (I^2, I m_c) fits as well as (I, m_c). The shape I / trace(I) is then not observable at all, and
-the scale and this direction are told from the rest by a weak gyroscopic signal only (noise-free
-the third singular value of the thrusting maneuver's regressor is 2.5e-7 of the largest; even
-with both null directions gauged out, the triple spin-up's accelerations are 1 % off at 1e-3 of
-the paper's gyro noise and several times their size at 1e-2 of it).
+the scale and this direction are told from the rest by a weak gyroscopic signal only (the
+regressor's third singular value is tiny beside its largest even noise-free, and with both
+null directions gauged out the accelerations are still lost at a small fraction of the
+paper's gyro noise).
 
 Instead Euler's equation, integrated from t_0 to each sample t_k,
 
@@ -68,11 +68,9 @@ constant bias, it enters through the gyroscopic integral only, int (w_m - db) x 
 = int w_m x I w_m dt + (-[W x] I + [(I W) x]) db + O(db^2), W = int w_m dt, with I at the
 previous solve's estimate (the same normalization, so db comes out in rad/s); the passes iterate
 the second-order errors away and a last solve runs on the corrected rates. The solves are plain
-least squares (the gyro noise is not compensated): at the paper's 0.1 deg/s noise the triple
-spin-up's accelerations come out to about 0.4 %, its shape to about 0.1 %, and a 0.05 deg/s bias
-to about 50 % (8 seeds, medians).
+least squares (the gyro noise is not compensated).
 
-`shape_error` and `acceleration_error` score these two observables.
+`metrics.shape_error` and `metrics.acceleration_error` score these two observables.
 """
 
 from __future__ import annotations
@@ -82,13 +80,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from massprops_env.core.estimation.lse import (
-    RANK_TOL,
+    REGRESSOR_RANK_TOL,
     Estimate,
     EstimatorSpec,
     estimate_batch,
-    relative_error,
 )
-from massprops_env.core.information.bounds import GyroData
+from massprops_env.core.information.data import GyroData
 from massprops_env.core.physics.dynamics import angular_momentum
 from massprops_env.core.physics.params import theta_to_inertia
 from massprops_env.core.physics.safer import moment_about_com
@@ -112,11 +109,11 @@ def _check_iterations(iterations) -> int:
 
 def _scaled_lstsq(a: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, bool]:
     """Minimum-norm least squares of a x = y with a's columns scaled to unit norm first (their
-    units differ); returns x and whether a has full column rank at `RANK_TOL`."""
+    units differ); returns x and whether a has full column rank at `REGRESSOR_RANK_TOL`."""
     norm = np.linalg.norm(a, axis=0)
     norm[norm == 0.0] = 1.0
     u, s, vt = np.linalg.svd(a / norm, full_matrices=False)
-    keep = s > RANK_TOL * s[0] if s[0] > 0.0 else np.zeros(s.size, bool)
+    keep = s > REGRESSOR_RANK_TOL * s[0] if s[0] > 0.0 else np.zeros(s.size, bool)
     x = vt[keep].T @ ((u[:, keep].T @ y) / s[keep])
     return x / norm, bool(keep.all())
 
@@ -276,7 +273,8 @@ class CommandMomentEstimate:
         groups: the command groups (labels, nominal commands, valid slots).
         bias: the estimated gyro bias (B, 3), rad/s (zeros unless estimated).
         ok: in every solve only the scale was undetermined (the regressor's second-smallest
-            singular value counts at `RANK_TOL`) and the inertia is positive definite (B,).
+            singular value counts at `REGRESSOR_RANK_TOL`) and the inertia is positive
+            definite (B,).
     """
 
     theta: np.ndarray
@@ -356,7 +354,7 @@ def _command_solve(a_theta: np.ndarray, a_m: np.ndarray, nominal: np.ndarray):
     r_norm = np.linalg.norm(r, axis=0)
     r_norm[r_norm == 0.0] = 1.0
     s = np.linalg.svd(r / r_norm, compute_uv=False)
-    return u / norm, m.reshape(nominal.shape), bool(s[-2] > RANK_TOL * s[0])
+    return u / norm, m.reshape(nominal.shape), bool(s[-2] > REGRESSOR_RANK_TOL * s[0])
 
 
 def estimate_command_moments(
@@ -409,70 +407,3 @@ def estimate_command_moments(
                 bias[b] += u[6:]
     inertia_pd = np.all(np.linalg.eigvalsh(theta_to_inertia(theta)) > 0.0, axis=1)
     return CommandMomentEstimate(theta, moments, nominal, groups, bias, ok & inertia_pd)
-
-
-# ----------------------------------------------------------------------------------------------
-# Scores of the observable quantities
-# ----------------------------------------------------------------------------------------------
-
-
-def shape_error(theta_hat, theta_true) -> np.ndarray:
-    """Relative error of the inertia's shape I / trace(I) (its 6 entries), percent (...,).
-
-    An estimate without a positive trace (the zero estimate of a body that was never
-    excited) has no shape: 100 %, as the zero estimate's eps(I), never NaN.
-    """
-    theta_hat = np.asarray(theta_hat, float)[..., :6]
-    theta_true = np.asarray(theta_true, float)[..., :6]
-    trace_hat = theta_hat[..., :3].sum(axis=-1, keepdims=True)
-    trace_true = theta_true[..., :3].sum(axis=-1, keepdims=True)
-    shapeless = trace_hat[..., 0] <= 0.0
-    shape = theta_hat / np.where(trace_hat > 0.0, trace_hat, 1.0)
-    return np.where(shapeless, 100.0, relative_error(shape, theta_true / trace_true))
-
-
-def acceleration_error(inertia_hat, moments_hat, inertia_true, moments_true, valid) -> np.ndarray:
-    """RMS relative error of the commands' angular accelerations I^-1 m_c, percent (B,):
-
-        100 sqrt(sum_c |Ihat^-1 mhat_c - I^-1 m_c|^2 / sum_c |I^-1 m_c|^2) over valid c.
-
-    Args:
-        inertia_hat, inertia_true: (B, 3, 3), kg m^2.
-        moments_hat, moments_true: (B, C, 3), N m (about the c.m.).
-        valid: the commands to score (B, C) bool; ValueError if a body has none (or all its
-            true accelerations are zero), rather than a NaN or a silent 0.
-    """
-    inertia_hat = np.asarray(inertia_hat, float)
-    inertia_true = np.asarray(inertia_true, float)
-    moments_hat = np.asarray(moments_hat, float)
-    moments_true = np.asarray(moments_true, float)
-    valid = np.asarray(valid, bool)
-    if moments_true.ndim != 3 or moments_true.shape[2] != 3:
-        raise ValueError(f"moments_true must have shape (B, C, 3), got {moments_true.shape}")
-    batch, n = moments_true.shape[:2]
-    for name, array, shape in (
-        ("inertia_hat", inertia_hat, (batch, 3, 3)),
-        ("inertia_true", inertia_true, (batch, 3, 3)),
-        ("moments_hat", moments_hat, (batch, n, 3)),
-        ("valid", valid, (batch, n)),
-    ):
-        if array.shape != shape:
-            raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
-    accel = []
-    for name, inertia, moments in (
-        ("inertia_hat", inertia_hat, moments_hat),
-        ("inertia_true", inertia_true, moments_true),
-    ):
-        try:
-            accel.append(np.linalg.solve(inertia[:, None], moments[..., None])[..., 0])
-        except np.linalg.LinAlgError:
-            raise ValueError(f"{name} holds a singular matrix") from None
-    accel_hat, accel = accel
-    scale = np.sum(np.where(valid[..., None], accel, 0.0) ** 2, axis=(1, 2))
-    if np.any(scale == 0.0):
-        raise ValueError(
-            f"valid: bodies {np.flatnonzero(scale == 0.0).tolist()} have no valid command "
-            "with a nonzero true acceleration"
-        )
-    diff = np.sum(np.where(valid[..., None], accel_hat - accel, 0.0) ** 2, axis=(1, 2))
-    return 100.0 * np.sqrt(diff / scale)

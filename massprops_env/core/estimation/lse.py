@@ -25,9 +25,8 @@ Least squares
 -------------
 The state is the upper-triangular factor R_aug of [Phi Y] (the square-root information form):
 batch by Householder QR of the whole record (Eq. 3b), incremental by Givens rotations that fold
-one row at a time (conditioning is never squared). Both are solved by the same routine: a Jacobi SVD
-(one-sided Jacobi) of R gives theta = R^+ z, cond(Phi), Phi's singular values, and the SDs
-sd_i = s_hat sqrt((R^-1 R^-T)_ii), s_hat^2 = RSS / (N - p).
+one row at a time (conditioning is never squared). Both are solved by the same routine
+(`sqrt_information.solve_body`: theta = R^+ z, cond(Phi), Phi's singular values and the SDs).
 
 Bias compensation (beyond the paper)
 ------------------------------------
@@ -39,11 +38,9 @@ replaced by an unbiased estimate of its noise-free value (adjusted least squares
 - chi_a L_l: minus 1/2 s^2 L_l for the squares and minus s^2 grad chi_a(w_k) . (dt/2) G_k[l]
   (n_k enters both);
 - L_l L_m: minus s^2 times the sum over every sample's noise coefficient in L_l and L_m.
-The compensated normal equations A theta = b with A = Phi^T Phi - C_ff, b = Phi^T Y - C_fy are
-solved through R: A = R^T (I - G) R with G = R^-T C_ff R^-1. The smallest eigenvalue of I - G is
-the share of the measured information that survives compensation in the weakest direction;
-below `EstimatorSpec.trust_threshold` the noise, not the motion, supplies the excitation and the
-compensated estimate is not trusted: the result then carries the plain LSE and says so.
+The compensated normal equations A theta = b, A = Phi^T Phi - C_ff, b = Phi^T Y - C_fy, are
+solved through R (`sqrt_information`); where too little information survives compensation
+(`EstimatorSpec.trust_threshold`) the result carries the plain LSE and says so.
 """
 
 from __future__ import annotations
@@ -54,6 +51,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from massprops_env.core.estimation.sqrt_information import (
+    Solution,
+    SolveSettings,
+    givens_fold,
+    householder_fold,
+    solve_factors,
+)
 from massprops_env.core.physics.params import INERTIA_PARAMETER_NAMES, PARAMETER_NAMES
 
 # Exponents and coefficients of chi = [x^2/2, y^2/2, z^2/2, xy, xz, yz] as monomials of w.
@@ -61,12 +65,14 @@ _CHI_EXPONENTS = np.array(
     [[2, 0, 0], [0, 2, 0], [0, 0, 2], [1, 1, 0], [1, 0, 1], [0, 1, 1]], dtype=np.int64
 )
 _CHI_COEFFS = np.array([0.5, 0.5, 0.5, 1.0, 1.0, 1.0])
-RANK_TOL = 1e-7
-"""Singular values below RANK_TOL x the largest count as zero (numerical rank of Phi).
+REGRESSOR_RANK_TOL = 1e-7
+"""Singular values of the regressor Phi below this x the largest count as zero (Phi's
+numerical rank).
 
-Noise-free coast-only data (case 2d), whose exact Phi is rank-deficient, gives about 5e-16
-here (RK4 keeps energy and momentum, hence the null vector, to round-off); the weakest
-full-rank case of the paper (1d) about 1.9e-4.
+It sits far from both sides: the smallest relative singular value of noise-free coast-only
+data (case 2d, whose exact Phi is rank-deficient) is at round-off (RK4 keeps energy and
+momentum, hence the null vector, to round-off), that of the weakest full-rank case of the
+paper (1d) orders of magnitude above it.
 """
 COND_CAP = 1e16
 """cond(Phi) of a rank-deficient or empty regressor is reported as this (never inf or NaN)."""
@@ -201,15 +207,67 @@ def _add_correction(w, z, g, q, corr, settings, layout):
             corr[6 + l, 6 + m] += s * (q[l, m] + half * half * acc)
 
 
+@njit(cache=True, inline="always")
+def _interval_coefficients(g, moment, force, k, estimate_com):
+    """Interval k's G into ``g`` (nL, 3): [F x; M^T] (nL = 4) or [M^T] (nL = 1), so that L
+    increments by (dt/2) G (w_prev + w) over it."""
+    if estimate_com:
+        g[0, 0], g[0, 1], g[0, 2] = 0.0, -force[k, 2], force[k, 1]
+        g[1, 0], g[1, 1], g[1, 2] = force[k, 2], 0.0, -force[k, 0]
+        g[2, 0], g[2, 1], g[2, 2] = -force[k, 1], force[k, 0], 0.0
+        g[3, 0], g[3, 1], g[3, 2] = moment[k, 0], moment[k, 1], moment[k, 2]
+    else:
+        g[0, 0], g[0, 1], g[0, 2] = moment[k, 0], moment[k, 1], moment[k, 2]
+
+
+@njit(cache=True, inline="always")
+def _advance_noise_products(g, g_prev, q, half):
+    """Q += (dt/2)^2 (G_prev + G)(G_prev + G)^T (sample k-1's coefficient in L is
+    (dt/2) (G_{k-1} + G_k)), then G_prev = G."""
+    n_lin = g.shape[0]
+    for l in range(n_lin):
+        for c2 in range(n_lin):
+            acc = 0.0
+            for c in range(3):
+                acc += (g_prev[l, c] + g[l, c]) * (g_prev[c2, c] + g[c2, c])
+            q[l, c2] += half * half * acc
+    for l in range(n_lin):
+        for c in range(3):
+            g_prev[l, c] = g[l, c]
+
+
+@njit(cache=True, inline="always")
+def _full_row(z, w0, w1, w2, lin):
+    """The full row z = [chi(w), L] into ``z`` (P+1,)."""
+    z[0], z[1], z[2] = 0.5 * w0 * w0, 0.5 * w1 * w1, 0.5 * w2 * w2
+    z[3], z[4], z[5] = w0 * w1, w0 * w2, w1 * w2
+    for l in range(lin.shape[0]):
+        z[6 + l] = lin[l]
+
+
+@njit(cache=True, inline="always")
+def _reduce_row(z, layout, known, reduced, m):
+    """Row ``z`` reduced into column m of ``reduced``: the free entries, then
+    y - sum theta_known z_known (the known parameters moved to the right-hand side)."""
+    free_idx, known_idx = layout.free_idx, layout.known_idx
+    n_free = free_idx.shape[0]
+    for i in range(n_free):
+        reduced[i, m] = z[free_idx[i]]
+    y = z[z.shape[0] - 1]
+    for i in range(known_idx.shape[0]):
+        y -= known[i] * z[known_idx[i]]
+    reduced[n_free, m] = y
+
+
 @njit(cache=True)
-def interval_rows(measured, moment, force, in_window, settings, layout, state, b, full, reduced):
+def interval_rows(data, settings, layout, state, b, full, reduced):
     """Advance body ``b``'s running sums over K sample intervals and build their rows: the one
     implementation of the regressor row (Eqs. 8-15, see the module docstring).
 
     Args:
-        measured: the gyro samples at the end of each interval, rad/s (K, 3).
-        moment, force: held over each interval, N m and N (K, 3).
-        in_window: which samples' rows enter Phi (K,).
+        data: the body's `RowData` (K, ...): the gyro samples at the end of each interval,
+            rad/s (K, 3), the moment and force held over each, N m and N (K, 3), and which
+            samples' rows enter Phi (K,).
         settings, layout: the `RowSettings` and `RowLayout`.
         state, b: the `EstimatorState` and the body (its sums advance; its factor is not
             touched: the caller folds).
@@ -219,13 +277,13 @@ def interval_rows(measured, moment, force, in_window, settings, layout, state, b
 
     Returns m, the number of in-window rows. With ``settings.compensate``, also advances Q
     (sample k-1's coefficient in L is (dt/2) (G_{k-1} + G_k)) and adds each in-window row's
-    noise bias to the body's ``corr``. The per-sample work is written out in this one loop
-    (the arrays bound once per interval), so that no array changes hands per sample.
+    noise bias to the body's ``corr``. The per-sample work is one loop (its phases inlined,
+    the arrays bound once per interval), so that no array changes hands per sample.
     """
+    measured, moment, force, in_window = data.measured, data.moment, data.force, data.in_window
     lin, g_prev, q, w_prev = state.lin[b], state.g_prev[b], state.q[b], state.w_prev[b]
     corr, known = state.corr[b], state.known_values[b]
-    free_idx, known_idx = layout.free_idx, layout.known_idx
-    n_lin, n_free = lin.shape[0], free_idx.shape[0]
+    n_lin = lin.shape[0]
     g = np.empty((n_lin, 3))
     z = np.empty(6 + n_lin)
     half = 0.5 * settings.dt
@@ -233,41 +291,18 @@ def interval_rows(measured, moment, force, in_window, settings, layout, state, b
     m = 0
     for k in range(measured.shape[0]):
         w0, w1, w2 = measured[k, 0], measured[k, 1], measured[k, 2]
-        # G = [F x; M^T] (nL = 4) or [M^T] (nL = 1): L increments by (dt/2) G (w_prev + w).
-        if settings.estimate_com:
-            g[0, 0], g[0, 1], g[0, 2] = 0.0, -force[k, 2], force[k, 1]
-            g[1, 0], g[1, 1], g[1, 2] = force[k, 2], 0.0, -force[k, 0]
-            g[2, 0], g[2, 1], g[2, 2] = -force[k, 1], force[k, 0], 0.0
-            g[3, 0], g[3, 1], g[3, 2] = moment[k, 0], moment[k, 1], moment[k, 2]
-        else:
-            g[0, 0], g[0, 1], g[0, 2] = moment[k, 0], moment[k, 1], moment[k, 2]
+        _interval_coefficients(g, moment, force, k, settings.estimate_com)
         s0, s1, s2 = w_prev[0] + w0, w_prev[1] + w1, w_prev[2] + w2
         for l in range(n_lin):
             lin[l] += half * (g[l, 0] * s0 + g[l, 1] * s1 + g[l, 2] * s2)
         if settings.compensate:
-            for l in range(n_lin):
-                for c2 in range(n_lin):
-                    acc = 0.0
-                    for c in range(3):
-                        acc += (g_prev[l, c] + g[l, c]) * (g_prev[c2, c] + g[c2, c])
-                    q[l, c2] += half * half * acc
-            for l in range(n_lin):
-                for c in range(3):
-                    g_prev[l, c] = g[l, c]
-        z[0], z[1], z[2] = 0.5 * w0 * w0, 0.5 * w1 * w1, 0.5 * w2 * w2
-        z[3], z[4], z[5] = w0 * w1, w0 * w2, w1 * w2
-        for l in range(n_lin):
-            z[6 + l] = lin[l]
+            _advance_noise_products(g, g_prev, q, half)
+        _full_row(z, w0, w1, w2, lin)
         if keep_full:
             for i in range(z.shape[0]):
                 full[k, i] = z[i]
         if in_window[k]:
-            for i in range(n_free):
-                reduced[i, m] = z[free_idx[i]]
-            y = z[z.shape[0] - 1]
-            for i in range(known_idx.shape[0]):
-                y -= known[i] * z[known_idx[i]]
-            reduced[n_free, m] = y
+            _reduce_row(z, layout, known, reduced, m)
             if settings.compensate:
                 _add_correction((w0, w1, w2), z, g, q, corr, settings, layout)
             m += 1
@@ -275,67 +310,10 @@ def interval_rows(measured, moment, force, in_window, settings, layout, state, b
     return m
 
 
-@njit(cache=True)
-def givens_fold(r, row):
-    """Fold one row into the upper-triangular r (n, n) by Givens rotations; ``row`` is consumed."""
-    n = r.shape[0]
-    for i in range(n):
-        b = row[i]
-        if b == 0.0:
-            continue
-        a = r[i, i]
-        rad = np.sqrt(a * a + b * b)  # no overflow risk at these magnitudes; hypot is slower
-        inv = 1.0 / rad
-        c, s = a * inv, b * inv
-        r[i, i] = rad
-        for j in range(i + 1, n):
-            rij = r[i, j]
-            rj = row[j]
-            r[i, j] = c * rij + s * rj
-            row[j] = c * rj - s * rij
-        row[i] = 0.0
-
-
-@njit(cache=True)
-def householder_fold(r, block, m):
-    """Fold m rows at once into the upper-triangular r (n, n) by Householder reflections.
-
-    ``block`` (n, M) holds the rows as columns (so each reflection works on contiguous
-    memory); its first m columns are consumed. The same factor as m Givens folds up to the
-    rows' signs (the diagonal is kept non-negative), at a fraction of their serial latency.
-    """
-    n = r.shape[0]
-    for j in range(n):
-        sigma = 0.0
-        for k in range(m):
-            sigma += block[j, k] * block[j, k]
-        if sigma == 0.0:
-            continue
-        a = r[j, j]
-        norm = np.sqrt(a * a + sigma)
-        alpha = -norm if a > 0.0 else norm  # the sign that avoids cancellation in v0
-        v0 = a - alpha
-        beta = 2.0 / (v0 * v0 + sigma)
-        for c in range(j + 1, n):
-            w = v0 * r[j, c]
-            for k in range(m):
-                w += block[j, k] * block[c, k]
-            f = beta * w
-            r[j, c] -= f * v0
-            for k in range(m):
-                block[c, k] -= f * block[j, k]
-        r[j, j] = alpha
-        for k in range(m):
-            block[j, k] = 0.0
-        if alpha < 0.0:  # flip the row: R^T R is unchanged, the diagonal stays >= 0
-            for c in range(j, n):
-                r[j, c] = -r[j, c]
-
-
 class RowData(NamedTuple):
     """K samples of B bodies to fold: the gyro samples at the end of each interval (B, K, 3)
     rad/s, the moment and force held over it (B, K, 3) N m and N, and which rows enter Phi
-    (B, K) bool."""
+    (B, K) bool; or one body's, without the leading B (`interval_rows`)."""
 
     measured: np.ndarray
     moment: np.ndarray
@@ -344,7 +322,7 @@ class RowData(NamedTuple):
 
 
 @njit(cache=True)
-def _update_body(data, settings, layout, state, b, history):
+def update_body(data, settings, layout, state, b, history):
     """Fold K samples of body ``b`` into its estimator state (see `EstimatorBatch.update`).
 
     Recording the state after every sample (``history`` (B, K, ...) not empty) folds each row
@@ -363,7 +341,7 @@ def _update_body(data, settings, layout, state, b, history):
     if history.shape[1] == 0:
         block = np.empty((n_red, k_samples))
         m = interval_rows(
-            measured, moment, force, window, settings, layout, state, b, no_rows, block
+            RowData(measured, moment, force, window), settings, layout, state, b, no_rows, block
         )
         if m > 0:
             householder_fold(state.r_aug[b], block, m)
@@ -373,10 +351,7 @@ def _update_body(data, settings, layout, state, b, history):
     row = np.empty(n_red)
     for k in range(k_samples):
         m = interval_rows(
-            measured[k : k + 1],
-            moment[k : k + 1],
-            force[k : k + 1],
-            window[k : k + 1],
+            RowData(measured[k : k + 1], moment[k : k + 1], force[k : k + 1], window[k : k + 1]),
             settings,
             layout,
             state,
@@ -397,7 +372,7 @@ def _make_update_kernel(parallel: bool):
 
     def kernel(data, settings, layout, state, history):
         for b in loop(data.measured.shape[0]):
-            _update_body(data, settings, layout, state, b, history)
+            update_body(data, settings, layout, state, b, history)
 
     return njit(cache=True, parallel=parallel)(kernel)
 
@@ -412,10 +387,7 @@ def _build_rows_body(data, settings, layout, state, b, rows):
     decides which rows' noise bias goes into ``state.corr``)."""
     reduced = np.empty((state.r_aug.shape[1], data.measured.shape[1]))
     interval_rows(
-        data.measured[b],
-        data.moment[b],
-        data.force[b],
-        data.in_window[b],
+        RowData(data.measured[b], data.moment[b], data.force[b], data.in_window[b]),
         settings,
         layout,
         state,
@@ -425,189 +397,12 @@ def _build_rows_body(data, settings, layout, state, b, rows):
     )
 
 
-@njit(cache=True)
-def jacobi_svd(a):
-    """Singular value decomposition a = U diag(s) V^T of a small square matrix.
-
-    One-sided (Hestenes) Jacobi: plane rotations orthogonalize the columns of a; their norms
-    are the singular values, which come out to high relative accuracy even when tiny. For the
-    6-9 parameter regressors here it is several times faster than a LAPACK call from compiled
-    code. Returns (U, s, V) with s descending; U's columns for zero singular values are zero.
-    """
-    p = a.shape[0]
-    w = a.copy()
-    v = np.eye(p)
-    for _ in range(60):
-        rotated = False
-        for i in range(p - 1):
-            for j in range(i + 1, p):
-                alpha, beta, gamma = 0.0, 0.0, 0.0
-                for k in range(p):
-                    alpha += w[k, i] * w[k, i]
-                    beta += w[k, j] * w[k, j]
-                    gamma += w[k, i] * w[k, j]
-                if gamma == 0.0 or abs(gamma) <= 1e-15 * np.sqrt(alpha * beta):
-                    continue
-                rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                if abs(zeta) > 1e150:
-                    t = 0.5 / zeta
-                else:
-                    t = np.sign(zeta) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
-                    if zeta == 0.0:
-                        t = 1.0
-                c = 1.0 / np.sqrt(1.0 + t * t)
-                s = c * t
-                for k in range(p):
-                    wi, wj = w[k, i], w[k, j]
-                    w[k, i] = c * wi - s * wj
-                    w[k, j] = s * wi + c * wj
-                    vi, vj = v[k, i], v[k, j]
-                    v[k, i] = c * vi - s * vj
-                    v[k, j] = s * vi + c * vj
-        if not rotated:
-            break
-    sv = np.empty(p)
-    for j in range(p):
-        acc = 0.0
-        for k in range(p):
-            acc += w[k, j] * w[k, j]
-        sv[j] = np.sqrt(acc)
-    order = np.argsort(-sv)
-    u_out, s_out, v_out = np.zeros((p, p)), np.empty(p), np.empty((p, p))
-    for col in range(p):
-        j = order[col]
-        s_out[col] = sv[j]
-        for k in range(p):
-            v_out[k, col] = v[k, j]
-            if sv[j] > 0.0:
-                u_out[k, col] = w[k, j] / sv[j]
-    return u_out, s_out, v_out
-
-
-class SolveSettings(NamedTuple):
-    """How a factor is solved: bias compensation on, Phi's rank tolerance (`RANK_TOL`), the
-    compensated estimate's trust threshold, and the cond(Phi) reported when rank-deficient."""
-
-    compensate: bool
-    rank_tol: float
-    trust_threshold: float
-    cond_cap: float
-
-
-class Solution(NamedTuple):
-    """Solved estimates of B bodies: reduced theta and SDs (B, p), Phi's singular values
-    (B, p), cond(Phi) (B,) and [information retained, compensated used] (B, 2)."""
-
-    theta: np.ndarray
-    sd: np.ndarray
-    sv: np.ndarray
-    cond: np.ndarray
-    status: np.ndarray
-
-
-@njit(cache=True)
-def solve_body(r_aug, n_rows, corr, t_red, settings, theta, sd, sv, status):
-    """Solve one body's R_aug (p+1, p+1) into theta, sd, sv (p,); returns cond(Phi).
-
-    ``settings`` is the `SolveSettings`. ``status`` (2,) receives [information retained, 1.0
-    if the compensated estimate is used]. With ``settings.compensate``, ``corr`` (P+1, P+1)
-    is the accumulated noise bias of z z^T and ``t_red`` (p+1, P+1) the map z -> z' that
-    moves known parameters to the right-hand side.
-    """
-    compensate, rank_tol = settings.compensate, settings.rank_tol
-    trust_threshold, cond_cap = settings.trust_threshold, settings.cond_cap
-    p = r_aug.shape[0] - 1
-    r = r_aug[:p, :p].copy()
-    zvec = r_aug[:p, p].copy()
-    rho = r_aug[p, p]
-    u, s, v = jacobi_svd(r)
-    for i in range(p):
-        sv[i] = s[i]
-    status[0] = 1.0
-    status[1] = 0.0
-    smax = s[0]
-    if smax == 0.0:
-        theta[:] = 0.0
-        sd[:] = 0.0
-        status[0] = 0.0 if compensate else 1.0
-        return cond_cap
-    floor = rank_tol * smax
-    utz = u.T @ zvec
-    dof = n_rows - p
-    var = rho * rho / dof if dof > 0 else 0.0
-    theta[:] = 0.0
-    sd[:] = 0.0
-    for j in range(p):
-        sj = s[j] if s[j] > floor else floor
-        coeff = utz[j] / s[j] if s[j] > floor else 0.0
-        for i in range(p):
-            theta[i] += v[i, j] * coeff
-            sd[i] += (v[i, j] / sj) ** 2
-    for i in range(p):
-        sd[i] = np.sqrt(var * sd[i])
-    smin = s[p - 1]
-    full_rank = smin > floor
-    if compensate:
-        if not full_rank:
-            status[0] = 0.0
-        else:
-            corr_red = t_red @ corr @ t_red.T
-            r_inv = np.linalg.inv(r)
-            g = r_inv.T @ np.ascontiguousarray(corr_red[:p, :p]) @ r_inv
-            m = np.eye(p) - 0.5 * (g + g.T)
-            retained = np.linalg.eigvalsh(m)[0]
-            status[0] = retained
-            if retained >= trust_threshold:
-                rhs = zvec - r_inv.T @ np.ascontiguousarray(corr_red[:p, p])
-                theta[:] = r_inv @ np.linalg.solve(m, rhs)
-                # SDs: the plain residual variance over the compensated information R^T M R.
-                a_inv = r_inv @ np.linalg.inv(m) @ r_inv.T
-                for i in range(p):
-                    sd[i] = np.sqrt(abs(var * a_inv[i, i]))
-                status[1] = 1.0
-    if smin <= smax / cond_cap:
-        return cond_cap
-    return smax / smin
-
-
-@njit(cache=True)
-def _solve_into(b, r_aug, n_rows, corr, t_red, settings, solution):
-    """Body ``b``'s `solve_body` into ``solution`` (a function of its own: numba's prange
-    loses stores made in the loop body itself into arrays reached through a tuple, seen with
-    numba 0.68, while stores inside a called function are kept)."""
-    solution.cond[b] = solve_body(
-        r_aug[b],
-        n_rows[b],
-        corr[b],
-        t_red[b],
-        settings,
-        solution.theta[b],
-        solution.sd[b],
-        solution.sv[b],
-        solution.status[b],
-    )
-
-
-def _make_solve_kernel(parallel: bool):
-    loop = prange if parallel else range
-
-    def kernel(r_aug, n_rows, corr, t_red, settings, solution):
-        for b in loop(r_aug.shape[0]):
-            _solve_into(b, r_aug, n_rows, corr, t_red, settings, solution)
-
-    return njit(cache=True, parallel=parallel)(kernel)
-
-
-_solve_serial = _make_solve_kernel(parallel=False)
-_solve_parallel = _make_solve_kernel(parallel=True)
-
-
 # ----------------------------------------------------------------------------------------------
 # Python API
 # ----------------------------------------------------------------------------------------------
 
-PARALLEL_MIN_BATCH = 32
+UPDATE_PARALLEL_MIN_BATCH = 32
+"""`EstimatorBatch.update` folds the bodies in a parallel loop from this many on."""
 
 
 @dataclass(frozen=True)
@@ -631,7 +426,7 @@ class EstimatorSpec:
     compensate_bias: bool = False
     noise_sd: float = 0.0
     trust_threshold: float = 0.5
-    rank_tol: float = RANK_TOL
+    rank_tol: float = REGRESSOR_RANK_TOL
     names: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -713,7 +508,7 @@ class Estimate:
         sd: parameter SDs, 0 for known entries (B, 6 or 9).
         cond: cond(Phi) of the (reduced) regressor, `COND_CAP` if rank-deficient (B,).
         singular_values: of the reduced Phi, descending (B, p).
-        rank_deficient: numerical rank below p at `RANK_TOL` (B,).
+        rank_deficient: numerical rank below p at `REGRESSOR_RANK_TOL` (B,).
         n_rows: rows in Phi (B,).
         compensated: the bias-compensated estimate is the one in ``theta`` (B,).
         information_retained: smallest eigenvalue of I - G, the share of the weakest
@@ -797,17 +592,11 @@ class EstimatorBatch:
         force = (
             np.zeros_like(moment) if force is None else _checked(force, (self.batch, k, 3), "force")
         )
-        if in_window is None:
-            in_window = np.ones((self.batch, k), dtype=np.bool_)
-        else:
-            in_window = np.ascontiguousarray(in_window, dtype=np.bool_)
-            if in_window.shape != (self.batch, k):
-                raise ValueError(
-                    f"in_window must have shape {(self.batch, k)}, got {in_window.shape}"
-                )
+        in_window = _checked_window(in_window, self.batch, k)
         n_red = self.r_aug.shape[1]
         history = np.empty((self.batch, k if record else 0, n_red, n_red))
-        kernel = _update_parallel if self.batch >= PARALLEL_MIN_BATCH else _update_serial
+        parallel = self.batch >= UPDATE_PARALLEL_MIN_BATCH
+        kernel = _update_parallel if parallel else _update_serial
         kernel(
             RowData(measured, moment, force, in_window),
             row_settings(self.spec, self.dt),
@@ -836,7 +625,17 @@ def _checked(value, shape, name) -> np.ndarray:
     return array
 
 
-def _reduction_matrix(spec: EstimatorSpec, known_values: np.ndarray) -> np.ndarray:
+def _checked_window(in_window, batch: int, k: int) -> np.ndarray:
+    """The rows that enter Phi (B, K) bool, contiguous: all by default."""
+    if in_window is None:
+        return np.ones((batch, k), dtype=np.bool_)
+    window = np.ascontiguousarray(in_window, dtype=np.bool_)
+    if window.shape != (batch, k):
+        raise ValueError(f"in_window must have shape {(batch, k)}, got {window.shape}")
+    return window
+
+
+def reduction_matrix(spec: EstimatorSpec, known_values: np.ndarray) -> np.ndarray:
     """T (B, p+1, P+1) with z' = T z: free entries, then y - sum theta_known z_known."""
     batch = known_values.shape[0]
     free, known = spec.free_idx, spec.known_idx
@@ -874,12 +673,11 @@ def solve_sqrt_information(
         np.empty(batch),
         np.empty((batch, 2)),
     )
-    kernel = _solve_parallel if batch >= PARALLEL_MIN_BATCH else _solve_serial
-    kernel(
+    solve_factors(
         r_aug,
         n_rows,
         np.ascontiguousarray(corr, dtype=float),
-        _reduction_matrix(spec, known_values),
+        reduction_matrix(spec, known_values),
         solve_settings(spec),
         solution,
     )
@@ -915,10 +713,7 @@ def build_rows(spec: EstimatorSpec, dt: float, measured, moment, force=None, in_
         raise ValueError("measured must hold the start sample and at least one more")
     moment = _checked(moment, (batch, k, 3), "moment")
     force = np.zeros_like(moment) if force is None else _checked(force, (batch, k, 3), "force")
-    window = np.ones((batch, k), bool) if in_window is None else np.asarray(in_window, bool)
-    if window.shape != (batch, k):
-        raise ValueError(f"in_window must have shape {(batch, k)}, got {window.shape}")
-    window = np.ascontiguousarray(window)
+    window = _checked_window(in_window, batch, k)
     n_lin = spec.n_lin
     rows = np.zeros((batch, k, 6 + n_lin))
     state = empty_state(spec, batch)
@@ -945,7 +740,7 @@ def estimate_batch(
             raise ValueError(f"known_values are needed for the known parameters {spec.known}")
         known_values = np.zeros((batch, 0))
     known_values = _checked(known_values, (batch, len(spec.known)), "known_values")
-    t = _reduction_matrix(spec, known_values)
+    t = reduction_matrix(spec, known_values)
     p = len(spec.free_idx)
     r_aug = np.zeros((batch, p + 1, p + 1))
     for b in range(batch):
@@ -955,13 +750,3 @@ def estimate_batch(
         factor = np.linalg.qr(reduced, mode="r")
         r_aug[b, : factor.shape[0]] = factor[: p + 1]
     return solve_sqrt_information(spec, r_aug, window.sum(axis=1), corr, known_values)
-
-
-def relative_error(theta_hat: np.ndarray, theta_true: np.ndarray) -> np.ndarray:
-    """eps = |theta - theta_hat| / |theta| x 100 %, over the last axis."""
-    theta_true = np.asarray(theta_true, float)
-    return (
-        100.0
-        * np.linalg.norm(np.asarray(theta_hat) - theta_true, axis=-1)
-        / np.linalg.norm(theta_true, axis=-1)
-    )

@@ -17,15 +17,12 @@ Starts (`MAPSettings.schedule`): the output-error ML with a gyro bias and a cons
 (``ml_bias``: one `ml.fit` over the whole record from the bias-compensated or the plain LSE,
 stopped at a loose tolerance) with nominal calibration, over the whole record; then, for the
 bodies where that does not give a fit whose residuals are the noise's, the paper's LSE with
-nominal calibration over growing windows. Measured on flight-world episodes (100 randomized
-plants each: the triple spin-up, the thrusting maneuver, random 1 s commands, the thrusting
-maneuver with the c.m.), the first attempt converges on all of them but 3 % of the c.m.
-cases, which the second takes; the LSE start alone converged on 64-100 % (growing windows)
-or 86-100 % (whole record) of 50 nominal-plant episodes of the same four kinds. The fit
-judges trial steps by their cost alone and doubles the accepted ones
-(`ml.MLSettings.line_search`): the common thrust scale, the inertia scale and the gyro scale
-form a long curved valley along which damped steps creep. A fit that fails
-says so (converged False) and returns its start, never NaN.
+nominal calibration over growing windows. The ``ml_bias`` start comes first because it
+already carries the jets' and gyro's errors in its torque and bias, where the LSE start
+alone fails on a share of the flight world's episodes. The fit judges trial steps by their
+cost alone and doubles the accepted ones (`ml.MLSettings.line_search`): the common thrust
+scale, the inertia scale and the gyro scale form a long curved valley along which damped
+steps creep. A fit that fails says so (converged False) and returns its start, never NaN.
 
 Residual whiteness (`whiteness`, the idea of SIDPAC's ``colores``: Morelli & Klein): under a
 model error the output-error residuals are coloured and every bound computed from them is
@@ -51,17 +48,12 @@ from massprops_env.core.estimation.ml import (
     best_least_squares_start,
     consistent,
     fit,
+    fit_in_turn,
     least_squares_start,
-    merge_results,
 )
-from massprops_env.core.information.bounds import (
-    GyroData,
-    OutputErrorModel,
-    PosteriorBounds,
-    posterior,
-    predict,
-    prior_precision,
-)
+from massprops_env.core.information.data import GyroData, OutputErrorModel
+from massprops_env.core.information.fisher import predict
+from massprops_env.core.information.posterior import PosteriorBounds, posterior, prior_precision
 from massprops_env.core.world.calibration import Priors
 
 START_NAMES = ("ml_bias", "lse")
@@ -71,7 +63,7 @@ either with nominal calibration (zero) and, from the LSE, zero torque and bias."
 GROWING_WINDOWS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0)
 START_BLOCKS = ("torque", "bias")
 """What the ``ml_bias`` start hands on beside the inertia (and c.m.): its torque and bias,
-which carry the jets' and gyro's errors at first (zeroing them starts 1000 x further off)."""
+which carry the jets' and gyro's errors at first (zeroing them starts far further off)."""
 START_TOLERANCE = 1e-5
 """The ``ml_bias`` start stops once its steps are below this times each parameter's scale: a
 start needs to be near the MAP estimate, not at the ML one."""
@@ -278,13 +270,9 @@ def estimate(
     model = OutputErrorModel.calibrated(priors, jet_names, estimate_com=estimate_com, known=known)
     _check(data, model)
     n_rates = 3 * (data.n_samples - model.first_sample)
-    result: MLResult | None = None
-    attempt = np.zeros(data.batch, dtype=np.int64)
-    done = np.zeros(data.batch, dtype=bool)
-    for index, (start_name, windows) in enumerate(settings.schedule):
-        todo = np.flatnonzero(~done)
-        if todo.size == 0:
-            break
+
+    def attempt(schedule, todo: np.ndarray) -> tuple[MLResult, np.ndarray]:
+        start_name, windows = schedule
         subset = data.subset(todo)
         values = None if known_values is None else np.asarray(known_values, float)[todo]
         if start_name == "ml_bias":
@@ -292,19 +280,10 @@ def estimate(
         else:
             start = least_squares_start(model, subset, known_values=values)
         trial = fit(model, subset, start, settings.ml_settings(windows), priors)
-        good = _consistent(trial, model, subset, priors, n_rates)
-        if result is None:
-            result = trial
-        else:
-            better = (
-                good
-                | (trial.converged & ~result.converged[todo])
-                | (trial.converged & (trial.cost < result.cost[todo]))
-            )
-            result = merge_results(result, trial, todo, better)
-            attempt[todo[better]] = index
-        done[todo[good]] = True
-    return _finish(model, data, priors, result, attempt, settings)
+        return trial, _consistent(trial, model, subset, priors, n_rates)
+
+    result, taken = fit_in_turn(data.batch, settings.schedule, attempt)
+    return _finish(model, data, priors, result, taken, settings)
 
 
 def _data_cost(model, data, theta) -> tuple[np.ndarray, np.ndarray]:
@@ -366,8 +345,8 @@ def nees(result: MAPResult, truth, block: slice | None = None) -> np.ndarray:
 
     Over the whole parameter vector the curved near-null valleys (the common thrust scale
     with the inertia and the gyro scale, each of them bending the others' coordinates) put
-    part of the error where the linearized metric is sharp, and the mean exceeds the count by
-    10-25 % even for noise-free data; the inertia block and each parameter alone do not."""
+    part of the error where the linearized metric is sharp, and the mean exceeds the count
+    even for noise-free data; the inertia block and each parameter alone do not."""
     truth = np.asarray(truth, dtype=float)
     if truth.shape != result.theta.shape:
         raise ValueError(f"truth must have shape {result.theta.shape}, got {truth.shape}")

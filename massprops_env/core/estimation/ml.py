@@ -27,28 +27,27 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
 from massprops_env.core.estimation.lse import EstimatorSpec, estimate_batch
-from massprops_env.core.information.bounds import (
+from massprops_env.core.information.data import (
     BatchData,
     BodyData,
     GyroData,
     OutputErrorModel,
     PassLayout,
     batch_data,
-    bounds,
-    cholesky_in_place,
-    evaluate_pass,
-    free_parameters,
-    parameter_scale,
-    posterior,
-    prior_precision,
+    body_of,
 )
+from massprops_env.core.information.fisher import bounds, parameter_scale
+from massprops_env.core.information.linalg import cholesky_in_place
+from massprops_env.core.information.passes import PassOutput, PassRequest, evaluate_pass
+from massprops_env.core.information.posterior import free_parameters, posterior, prior_precision
 from massprops_env.core.world.calibration import JetGeometry, Priors
 
 
@@ -100,7 +99,7 @@ def _solve_damped(jtj, jtr, free, damping, step) -> bool:
         for j in range(p):
             a[i, j] = jtj[free[i], free[j]]
         a[i, i] += damping * jtj[free[i], free[i]]
-    if not cholesky_in_place(a, 0.0):
+    if not cholesky_in_place(a, p, 0.0):
         return False
     x = np.empty(p)
     for i in range(p):
@@ -175,59 +174,166 @@ class Penalty(NamedTuple):
     weight: np.ndarray
 
 
-@njit(cache=True)
-def _objective(theta, body, geometry, layout, first, last, penalty, jtj, jtr) -> float:
-    """The cost at ``theta`` over samples first..last with J^T J and J^T r (`evaluate_pass`),
-    plus the priors' penalty residuals and their terms in J^T J and J^T r."""
-    cost = evaluate_pass(
-        theta, body, geometry, layout, first, last, True, jtj, jtr, np.empty((0, 3))
-    )
-    for i in range(penalty.weight.shape[0]):
-        weight = penalty.weight[i]
-        if weight > 0.0:
-            offset = theta[i] - penalty.mean[i]
-            cost += weight * offset * offset
-            jtj[i, i] += weight
-            jtr[i] -= weight * offset
-    return cost
+class CostProblem(NamedTuple):
+    """What a fit's cost is of: one body's data (`information.BodyData`) with its jets'
+    ``geometry``, the model's `information.PassLayout`, the first fitted sample and the
+    priors' `Penalty`."""
+
+    body: BodyData
+    geometry: JetGeometry
+    layout: PassLayout
+    first: int
+    penalty: Penalty
+
+
+class FitWork(NamedTuple):
+    """One body's fit in progress: J^T J (n, n) and J^T r (n,) at the estimate, the same at a
+    trial point, the step and the trial point (n,)."""
+
+    jtj: np.ndarray
+    jtr: np.ndarray
+    trial_jtj: np.ndarray
+    trial_jtr: np.ndarray
+    step: np.ndarray
+    trial: np.ndarray
+
+
+class Unknowns(NamedTuple):
+    """The estimated parameters' indices (p,) and every parameter's scale (n,)."""
+
+    free: np.ndarray
+    scale: np.ndarray
 
 
 @njit(cache=True)
-def _cost(theta, body, geometry, layout, first, last, penalty) -> float:
-    """`_objective`'s cost alone (a pass without sensitivities)."""
+def _penalized_cost(theta, problem, last, sensitivities, jtj, jtr) -> float:
+    """The cost at ``theta`` over samples first..last of the `CostProblem` (`evaluate_pass`)
+    plus the priors' penalty residuals; with ``sensitivities`` also J^T J and J^T r, the
+    penalty's terms included."""
     cost = evaluate_pass(
         theta,
-        body,
-        geometry,
-        layout,
-        first,
-        last,
-        False,
-        np.empty((0, 0)),
-        np.empty(0),
-        np.empty((0, 3)),
+        problem.body,
+        problem.geometry,
+        problem.layout,
+        PassRequest(problem.first, last, sensitivities),
+        PassOutput(jtj, jtr, np.empty((0, 3))),
     )
+    penalty = problem.penalty
     for i in range(penalty.weight.shape[0]):
         weight = penalty.weight[i]
         if weight > 0.0:
             offset = theta[i] - penalty.mean[i]
             cost += weight * offset * offset
+            if sensitivities:
+                jtj[i, i] += weight
+                jtr[i] -= weight * offset
     return cost
+
+
+@njit(cache=True, inline="always")
+def _objective(theta, problem, last, jtj, jtr) -> float:
+    """The cost with J^T J and J^T r (`_penalized_cost`)."""
+    return _penalized_cost(theta, problem, last, True, jtj, jtr)
+
+
+@njit(cache=True, inline="always")
+def _cost(theta, problem, last) -> float:
+    """The cost alone (a pass without sensitivities)."""
+    return _penalized_cost(theta, problem, last, False, np.empty((0, 0)), np.empty(0))
 
 
 MAX_DOUBLINGS = 6
 """A line search doubles an accepted step at most this many times (64 x)."""
 
 
+@njit(cache=True, inline="always")
+def _trial_cost(theta, cost, problem, last, line_search, work) -> float:
+    """The cost at the trial point theta + step, with its J^T J and J^T r in ``work``, or inf
+    where the step does not lower ``cost``. With ``line_search`` the step is judged by its
+    cost alone first and doubled while that falls further (`FitSettings`)."""
+    n = theta.shape[0]
+    step, trial = work.step, work.trial
+    for i in range(n):
+        trial[i] = theta[i] + step[i]
+    if not line_search:
+        trial_cost = _objective(trial, problem, last, work.trial_jtj, work.trial_jtr)
+        return trial_cost if trial_cost <= cost else np.inf  # not for inf and NaN
+    trial_cost = _cost(trial, problem, last)
+    if not trial_cost <= cost:  # also for inf and NaN
+        return np.inf
+    longer_trial = work.trial_jtr  # scratch until the sensitivities at the trial point
+    for _doubling in range(MAX_DOUBLINGS):
+        for i in range(n):
+            step[i] *= 2.0
+            longer_trial[i] = theta[i] + step[i]
+        longer = _cost(longer_trial, problem, last)
+        if not longer < trial_cost:
+            break
+        trial_cost = longer
+        trial[:] = longer_trial
+    return _objective(trial, problem, last, work.trial_jtj, work.trial_jtr)
+
+
+@njit(cache=True, inline="always")
+def _accept_step(theta, work) -> None:
+    """Move the estimate to the trial point, with its J^T J and J^T r."""
+    theta[:] = work.trial
+    work.jtj[:, :] = work.trial_jtj
+    work.jtr[:] = work.trial_jtr
+
+
+@njit(cache=True, inline="always")
+def _damped_step(theta, cost, damping, problem, last, line_search, work, free):
+    """One Levenberg–Marquardt step: the damping rises (x 10, up to 1e12) until a step lowers
+    the cost, which is taken and lowers the damping (/ 10). Returns (accepted, cost,
+    damping)."""
+    while damping < 1e12:
+        if _solve_damped(work.jtj, work.jtr, free, damping, work.step):
+            new_cost = _trial_cost(theta, cost, problem, last, line_search, work)
+            if new_cost < np.inf:
+                _accept_step(theta, work)
+                return True, new_cost, max(damping * 0.1, 1e-12)
+        damping *= 10.0
+    return False, cost, damping
+
+
+@njit(cache=True, inline="always")
+def _fit_window(theta, cost, problem, last, tol, settings, work, unknowns):
+    """Levenberg–Marquardt over samples first..last from ``theta`` at its ``cost`` (J^T J and
+    J^T r there in ``work``) until a stationary point (`fit_body`), a step that no damping
+    makes lower the cost, or the iterations run out. Returns (converged, cost, iterations)."""
+    free, scale = unknowns.free, unknowns.scale
+    damping = settings.initial_damping
+    iterations = 0
+    converged = False
+    for _ in range(settings.max_iterations):
+        iterations += 1
+        # At a stationary point the undamped step vanishes.
+        if _solve_damped(work.jtj, work.jtr, free, 0.0, work.step) and (
+            _small(work.step, scale, free, tol)
+            or _decrement(work.step, work.jtr) < STATIONARY_FRACTION * settings.noise_var
+        ):
+            converged = True
+            break
+        accepted, cost, damping = _damped_step(
+            theta, cost, damping, problem, last, settings.line_search, work, free
+        )
+        if not accepted:
+            # No damping lowers the cost: the step is below the cost's resolution.
+            converged = _solve_damped(work.jtj, work.jtr, free, 0.0, work.step) and _small(
+                work.step, scale, free, math.sqrt(tol)
+            )
+            break
+    return converged, cost, iterations
+
+
 @njit(cache=True)
-def fit_body(
-    theta, scale, free_mask, body, geometry, layout, windows, settings, penalty, jtj, status
-):
+def fit_body(theta, scale, free_mask, problem, windows, settings, jtj, status):
     """Levenberg–Marquardt on one body; ``theta`` (n,) holds the start and receives the
-    estimate (the start again if the fit fails). ``free_mask`` (n,) bool: the estimated
-    parameters; ``body`` a `information.BodyData` with its jets' ``geometry``, ``layout`` the
-    model's `information.PassLayout`, ``windows`` the `Windows`, ``settings`` the
-    `FitSettings`, ``penalty`` the priors' `Penalty`.
+    estimate (the start again if the fit fails). ``scale`` (n,): the parameters' scales;
+    ``free_mask`` (n,) bool: the estimated parameters; ``problem`` the body's `CostProblem`
+    (its first sample ``windows.first``), ``windows`` the `Windows`, ``settings`` the
+    `FitSettings`.
 
     Converged at a stationary point: the Gauss–Newton step is below ``tolerance`` x scale in
     every parameter, or (with noise) the cost it could still remove is below
@@ -239,110 +345,40 @@ def fit_body(
     J^T J at the estimate, priors' weights included (for the SDs).
     """
     n = theta.shape[0]
-    free = np.flatnonzero(free_mask)
-    max_iterations, tolerance = settings.max_iterations, settings.tolerance
-    initial_damping, noise_var = settings.initial_damping, settings.noise_var
-    first, lasts = windows.first, windows.lasts
+    work = FitWork(jtj, np.empty(n), np.empty((n, n)), np.empty(n), np.empty(n), np.empty(n))
+    unknowns = Unknowns(np.flatnonzero(free_mask), scale)
+    lasts = windows.lasts
     start = theta.copy()
-    jtr, trial_jtr = np.empty(n), np.empty(n)
-    trial_jtj = np.empty((n, n))
-    step, trial = np.empty(n), np.empty(n)
     iterations = 0
     converged = False
     cost = np.inf
     for window in range(lasts.shape[0]):
-        last = lasts[window]
-        final = window == lasts.shape[0] - 1
         # Earlier windows only bring the start closer: a loose tolerance, and not converging
         # there is no failure.
-        tol = tolerance if final else math.sqrt(tolerance)
+        final = window == lasts.shape[0] - 1
+        tol = settings.tolerance if final else math.sqrt(settings.tolerance)
         converged = False
-        cost = _objective(theta, body, geometry, layout, first, last, penalty, jtj, jtr)
+        cost = _objective(theta, problem, lasts[window], work.jtj, work.jtr)
         if not np.isfinite(cost):
             break
-        damping = initial_damping
-        for _ in range(max_iterations):
-            iterations += 1
-            # At a stationary point the undamped step vanishes.
-            if _solve_damped(jtj, jtr, free, 0.0, step) and (
-                _small(step, scale, free, tol)
-                or _decrement(step, jtr) < STATIONARY_FRACTION * noise_var
-            ):
-                converged = True
-                break
-            accepted = False
-            while settings.line_search and damping < 1e12:
-                if _solve_damped(jtj, jtr, free, damping, step):
-                    for i in range(n):
-                        trial[i] = theta[i] + step[i]
-                    trial_cost = _cost(trial, body, geometry, layout, first, last, penalty)
-                    if trial_cost <= cost:  # False for inf and NaN
-                        for _doubling in range(MAX_DOUBLINGS):
-                            for i in range(n):
-                                step[i] *= 2.0
-                                trial_jtr[i] = theta[i] + step[i]  # scratch: the longer step
-                            longer = _cost(trial_jtr, body, geometry, layout, first, last, penalty)
-                            if not longer < trial_cost:
-                                break
-                            trial_cost = longer
-                            trial[:] = trial_jtr
-                        new_cost = _objective(
-                            trial,
-                            body,
-                            geometry,
-                            layout,
-                            first,
-                            last,
-                            penalty,
-                            trial_jtj,
-                            trial_jtr,
-                        )
-                        if new_cost < np.inf:
-                            theta[:] = trial
-                            cost = new_cost
-                            jtj[:, :] = trial_jtj
-                            jtr[:] = trial_jtr
-                            damping = max(damping * 0.1, 1e-12)
-                            accepted = True
-                            break
-                damping *= 10.0
-            while not settings.line_search and damping < 1e12:
-                if _solve_damped(jtj, jtr, free, damping, step):
-                    for i in range(n):
-                        trial[i] = theta[i] + step[i]
-                    trial_cost = _objective(
-                        trial,
-                        body,
-                        geometry,
-                        layout,
-                        first,
-                        last,
-                        penalty,
-                        trial_jtj,
-                        trial_jtr,
-                    )
-                    if trial_cost <= cost:  # False for inf and NaN
-                        theta[:] = trial
-                        cost = trial_cost
-                        jtj[:, :] = trial_jtj
-                        jtr[:] = trial_jtr
-                        damping = max(damping * 0.1, 1e-12)
-                        accepted = True
-                        break
-                damping *= 10.0
-            if not accepted:
-                # No damping lowers the cost: the step is below the cost's resolution.
-                converged = _solve_damped(jtj, jtr, free, 0.0, step) and _small(
-                    step, scale, free, math.sqrt(tol)
-                )
-                break
-        if not (converged or final):
-            continue
+        converged, cost, used = _fit_window(
+            theta, cost, problem, lasts[window], tol, settings, work, unknowns
+        )
+        iterations += used
     if not converged or not np.isfinite(cost):
         theta[:] = start
     status[0] = 1.0 if converged else 0.0
     status[1] = iterations
     status[2] = cost
+
+
+class FitOutput(NamedTuple):
+    """Where the batched fit kernel writes: the estimates (B, n), each one's J^T J (B, n, n)
+    and its [converged, iterations, cost] (B, 3) (`fit_body`)."""
+
+    theta: np.ndarray
+    jtj: np.ndarray
+    status: np.ndarray
 
 
 class FitBatch(NamedTuple):
@@ -356,63 +392,30 @@ class FitBatch(NamedTuple):
 def _make_fit_kernel(parallel: bool):
     loop = prange if parallel else range
 
-    def kernel(theta, batch, geometry, layout, windows, settings, penalty, jtj, status):
-        # A parallel loop takes arrays and scalars only: the groups are unpacked here and
-        # rebuilt inside it.
-        data, free_mask, scale = batch.data, batch.free_mask, batch.scale
-        measured, moment_origin, force, com = (
-            data.measured,
-            data.moment_origin,
-            data.force,
-            data.com,
-        )
-        labels, group_jets = data.labels, data.group_jets
-        group_units, unit_jets = data.group_units, data.unit_jets
-        positions, forces = geometry.positions, geometry.forces
-        perpendicular = geometry.perpendicular_forces
-        dt, n_substeps, n_com, n_torque = (
-            layout.dt,
-            layout.n_substeps,
-            layout.n_com,
-            layout.n_torque,
-        )
-        has_w0, has_bias = layout.has_w0, layout.has_bias
-        gyro_at, jets_at = layout.gyro_at, layout.jets_at
-        first, lasts = windows.first, windows.lasts
-        max_iterations, tolerance = settings.max_iterations, settings.tolerance
-        damping, noise_var = settings.initial_damping, settings.noise_var
-        line_search = settings.line_search
-        mean, weight = penalty.mean, penalty.weight
+    def bodies(fitted, data, unknowns, geometry, layout, windows, settings, penalty):
+        theta, jtj, status = fitted
+        free_mask, scale = unknowns
         for b in loop(theta.shape[0]):
+            problem = CostProblem(body_of(data, b), geometry, layout, windows.first, penalty)
             fit_body(
-                theta[b],
-                scale[b],
-                free_mask[b],
-                BodyData(
-                    measured[b],
-                    moment_origin[b],
-                    force[b],
-                    com[b],
-                    labels[b],
-                    group_jets[b],
-                    group_units[b],
-                    unit_jets[b],
-                ),
-                JetGeometry(positions, forces, perpendicular),
-                PassLayout(dt, n_substeps, n_com, n_torque, has_w0, has_bias, gyro_at, jets_at),
-                Windows(first, lasts),
-                FitSettings(max_iterations, tolerance, damping, noise_var, line_search),
-                Penalty(mean, weight),
-                jtj[b],
-                status[b],
+                theta[b], scale[b], free_mask[b], problem, windows, settings, jtj[b], status[b]
             )
 
-    return njit(cache=True, parallel=parallel)(kernel)
+    compiled = njit(cache=True, parallel=parallel)(bodies)
+
+    def kernel(fitted, batch, geometry, layout, windows, settings, penalty):
+        # A parallel loop takes flat NamedTuples but not one that holds another (the batch's
+        # data): those go in on their own, each body's rebuilt by `information.body_of`.
+        unknowns = (batch.free_mask, batch.scale)
+        compiled(fitted, batch.data, unknowns, geometry, layout, windows, settings, penalty)
+
+    return kernel
 
 
 _fit_serial = _make_fit_kernel(parallel=False)
 _fit_parallel = _make_fit_kernel(parallel=True)
-PARALLEL_MIN_BATCH = 2
+FIT_PARALLEL_MIN_BATCH = 2
+"""`fit` fits the bodies in a parallel loop from this many on."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -483,9 +486,9 @@ def fit(
         free_mask = free_parameters(model, data, priors)
         penalty = Penalty(np.zeros(model.n_params), noise_var * prior_precision(model, priors))
     batch, geometry = batch_data(model, data)
-    kernel = _fit_parallel if data.batch >= PARALLEL_MIN_BATCH else _fit_serial
+    kernel = _fit_parallel if data.batch >= FIT_PARALLEL_MIN_BATCH else _fit_serial
     kernel(
-        theta,
+        FitOutput(theta, jtj, status),
         FitBatch(batch, free_mask, scale),
         geometry,
         model.layout(data.dt, data.n_substeps),
@@ -498,8 +501,6 @@ def fit(
             int(settings.line_search),
         ),
         penalty,
-        jtj,
-        status,
     )
     converged = status[:, 0] > 0.5
     if priors is None:
@@ -579,10 +580,17 @@ def best_least_squares_start(
 ) -> np.ndarray:
     """`estimate`'s first start (B, n_params): from the bias-compensated LSE where it trusts
     itself, else from the paper's LSE (see `least_squares_start`)."""
+    plain, compensated, trusted = _both_starts(model, data, known_values, in_window)
+    return np.where(trusted, compensated, plain)
+
+
+def _both_starts(model: OutputErrorModel, data: GyroData, known_values, in_window):
+    """The starts from the paper's LSE and from the bias-compensated LSE (B, n_params), and
+    where the compensated one is trusted (B, 1)."""
     plain = _start_from(model, data, _lse(model, data, known_values, in_window, False).theta)
     compensated_lse = _lse(model, data, known_values, in_window, True)
     compensated = _start_from(model, data, compensated_lse.theta)
-    return np.where(compensated_lse.compensated[:, None], compensated, plain)
+    return plain, compensated, compensated_lse.compensated[:, None]
 
 
 SCHEDULES = (
@@ -594,11 +602,10 @@ SCHEDULES = (
 """The attempts of `estimate`, in order: (which LSE start, growing windows). "best" is the
 bias-compensated LSE where it is trusted, else the plain one; "other" the remaining one.
 
-Measured on 200 randomized plants per maneuver (seeds 100000+): the whole record from a good
-start converges in 4-6 iterations on the triple spin-up, the thrusting maneuver and the
-learned maneuvers, where a short first window (the triple spin-up's first 15 s: the roll
-alone) is ill-conditioned and can lead the fit astray; the single spin-up's LSE is 35 % off,
-and there growing windows bring the start close first."""
+The whole record comes first: from a good start it converges in a few iterations, where a
+short first window (the triple spin-up's first 15 s: the roll alone) is ill-conditioned and
+can lead the fit astray; growing windows are for a poor start (the single spin-up's LSE),
+which they bring close first. docs/information-limit.md gives the figures."""
 
 CONSISTENCY_SDS = 10.0
 """A fit explains the data if its normalized cost is within this many SDs of 1: the cost of
@@ -638,23 +645,17 @@ def estimate(
         settings: iterations and tolerance (its windows are replaced by the schedules').
     """
     settings = settings or MLSettings()
-    plain = _start_from(model, data, _lse(model, data, known_values, in_window, False).theta)
-    compensated_lse = _lse(model, data, known_values, in_window, True)
-    compensated = _start_from(model, data, compensated_lse.theta)
-    trusted = compensated_lse.compensated[:, None]
+    plain, compensated, trusted = _both_starts(model, data, known_values, in_window)
     starts = {
         "best": np.where(trusted, compensated, plain),
         "other": np.where(trusted, plain, compensated),
         "plain": plain,
     }
     n_rates = 3 * (data.n_samples - model.first_sample)
-    result = None
-    done = np.zeros(data.batch, dtype=bool)
-    for start_name, windows in SCHEDULES:
-        todo = np.flatnonzero(~done)
-        if todo.size == 0:
-            break
-        attempt = fit(
+
+    def attempt(schedule, todo: np.ndarray) -> tuple[MLResult, np.ndarray]:
+        start_name, windows = schedule
+        trial = fit(
             model,
             data.subset(todo),
             starts[start_name][todo],
@@ -662,18 +663,39 @@ def estimate(
                 windows, settings.max_iterations, settings.tolerance, settings.initial_damping
             ),
         )
-        good = consistent(attempt, n_rates)
+        return trial, consistent(trial, n_rates)
+
+    return fit_in_turn(data.batch, SCHEDULES, attempt)[0]
+
+
+def fit_in_turn(
+    batch: int, attempts: Sequence, try_attempt: Callable[[Any, np.ndarray], tuple]
+) -> tuple[MLResult, np.ndarray]:
+    """Run ``attempts`` in turn, each on the bodies no earlier attempt fitted well (of
+    ``batch``): ``try_attempt(attempt, todo)`` fits the bodies ``todo`` (indices) and returns
+    its `MLResult` with which of them it fitted well (bool). A body takes an attempt's fit
+    where it is good, or converged where the earlier one did not, or converged at a lower
+    cost. Returns (the merged result, the index of the attempt each body took (B,))."""
+    result = None
+    taken = np.zeros(batch, dtype=np.int64)
+    done = np.zeros(batch, dtype=bool)
+    for index, attempt in enumerate(attempts):
+        todo = np.flatnonzero(~done)
+        if todo.size == 0:
+            break
+        trial, good = try_attempt(attempt, todo)
         if result is None:
-            result = attempt
+            result = trial
         else:
             better = (
                 good
-                | (attempt.converged & ~result.converged[todo])
-                | (attempt.converged & (attempt.cost < result.cost[todo]))
+                | (trial.converged & ~result.converged[todo])
+                | (trial.converged & (trial.cost < result.cost[todo]))
             )
-            result = merge_results(result, attempt, todo, better)
+            result = merge_results(result, trial, todo, better)
+            taken[todo[better]] = index
         done[todo[good]] = True
-    return result
+    return result, taken
 
 
 def merge_results(

@@ -45,13 +45,15 @@ def _rates_dot(w0, w1, w2, inertia, inertia_inv, m0, m1, m2):
 
 
 @njit(cache=True, inline="always")
-def _rk4_substep(w0, w1, w2, inertia, inertia_inv, m0, m1, m2, h):
-    """One classical RK4 step of length h (s) under a constant moment (``inertia`` and
-    ``inertia_inv`` as 9-tuples, `matrix_entries`).
+def _rk4_substep(w, inertia, inertia_inv, m, h):
+    """One classical RK4 step of length h (s) from the rates ``w`` under a constant moment
+    ``m`` (both 3-tuples; ``inertia`` and ``inertia_inv`` as 9-tuples, `matrix_entries`).
 
     Returns the new rates and the four stages as (rates, rates' derivative) pairs, which the
     sensitivities are integrated at (`rk4_sensitivity_sample`).
     """
+    w0, w1, w2 = w
+    m0, m1, m2 = m
     a0, a1, a2 = _rates_dot(w0, w1, w2, inertia, inertia_inv, m0, m1, m2)
     x0, x1, x2 = w0 + 0.5 * h * a0, w1 + 0.5 * h * a1, w2 + 0.5 * h * a2
     b0, b1, b2 = _rates_dot(x0, x1, x2, inertia, inertia_inv, m0, m1, m2)
@@ -84,7 +86,7 @@ def rk4_rates(rates, inertia, inertia_inv, moment, dt, n_substeps):
     w0, w1, w2 = rates
     m0, m1, m2 = moment
     for _ in range(n_substeps):
-        (w0, w1, w2), _stages = _rk4_substep(w0, w1, w2, inertia, inertia_inv, m0, m1, m2, h)
+        (w0, w1, w2), _stages = _rk4_substep((w0, w1, w2), inertia, inertia_inv, (m0, m1, m2), h)
     return w0, w1, w2
 
 
@@ -254,29 +256,44 @@ def _sensitivity_substep(momentum, h, work):
 
 
 SENSITIVITY_FASTMATH = {"contract"}
-"""The sensitivity RK4 lets the compiler fuse multiply-adds (about 1.7x faster here); its
-rates then agree with `rk4_sample`'s to rounding (about 1e-16 relative per step), not bit for
-bit. No NaN/inf assumptions are made."""
+"""The sensitivity RK4 lets the compiler fuse multiply-adds (faster); its rates then agree
+with `rk4_sample`'s to rounding (about 1e-16 relative per step), not bit for bit.
+No NaN/inf assumptions are made."""
+
+
+class RigidBody(NamedTuple):
+    """The inertia about the c.m. (3, 3), kg m^2, and its inverse, 1/(kg m^2) (or B of each,
+    (B, 3, 3))."""
+
+    inertia: np.ndarray
+    inertia_inv: np.ndarray
+
+
+class VariationalState(NamedTuple):
+    """What the sensitivity RK4 advances in place: the rates ``w`` (3,), rad/s, and
+    ``momentum`` = I S (3, n), S = dw/dtheta (or B of each, (B, 3) and (B, 3, n))."""
+
+    w: np.ndarray
+    momentum: np.ndarray
 
 
 @njit(cache=True, fastmath=SENSITIVITY_FASTMATH)
-def rk4_sensitivity_samples(
-    w, momentum, inertia, inertia_inv, held, integration, n_com, rates, rows, work
-):
+def rk4_sensitivity_samples(state, body, held, integration, n_com, rates, rows, work):
     """`rk4_sample` over K sample intervals for the rates and their sensitivities
     S = dw/dtheta together: the one implementation of the variational RK4.
 
-    Advances ``w`` (3,) in place as `rk4_sample` would (the same RK4, with fused
-    multiply-adds, see `SENSITIVITY_FASTMATH`) under the `Held` moment, K times (K =
-    ``rates.shape[0]``), each over one `Integration` interval, and the sensitivities by RK4
-    of the variational equations at the same stages (see the section comment above). The
-    state is ``momentum`` = I S (3, n), advanced in place. Outputs: ``rates`` (K, 3), the
-    rates after each sample, and ``rows`` (n, 3K), S of sample k in its columns 3k..3k+2
-    (S[r, c] at rows[c, 3k + r], the layout of a block of sensitivity rows). ``n_com``: 3 if
-    the c.m. columns are present, else 0; ``work`` is scratch of shape (4, 3, n + 3). The
-    loop over the samples is in here, so that the arrays change hands once per interval (a
-    call per sample cost the env's information tracking a third of its time).
+    Advances ``state.w`` (3,) in place as `rk4_sample` would (the same RK4, with fused
+    multiply-adds, see `SENSITIVITY_FASTMATH`) for the `RigidBody` ``body`` under the `Held`
+    moment, K times (K = ``rates.shape[0]``), each over one `Integration` interval, and the
+    sensitivities by RK4 of the variational equations at the same stages (see the section
+    comment above): ``state.momentum`` = I S (3, n), advanced in place. Outputs: ``rates``
+    (K, 3), the rates after each sample, and ``rows`` (n, 3K), S of sample k in its columns
+    3k..3k+2 (S[r, c] at rows[c, 3k + r], the layout of a block of sensitivity rows).
+    ``n_com``: 3 if the c.m. columns are present, else 0; ``work`` is scratch of shape
+    (4, 3, n + 3). The loop over the samples is in here, so that the arrays change hands once
+    per interval rather than once per sample.
     """
+    w, momentum, inertia, inertia_inv = state.w, state.momentum, body.inertia, body.inertia_inv
     h = integration.dt / integration.n_substeps
     w0, w1, w2 = w[0], w[1], w[2]
     moment = held.moment
@@ -285,7 +302,9 @@ def rk4_sensitivity_samples(
     j00, j01, j02, j10, j11, j12, j20, j21, j22 = inertia_inv_t
     for k in range(rates.shape[0]):
         for _ in range(integration.n_substeps):
-            (n0, n1, n2), stages = _rk4_substep(w0, w1, w2, inertia_t, inertia_inv_t, m0, m1, m2, h)
+            (n0, n1, n2), stages = _rk4_substep(
+                (w0, w1, w2), inertia_t, inertia_inv_t, (m0, m1, m2), h
+            )
             # Unrolled: indexing the stages' tuple with a loop variable is slow in numba.
             _stage_terms(stages[0], inertia, inertia_inv, held, n_com, 0, work)
             _stage_terms(stages[1], inertia, inertia_inv, held, n_com, 1, work)
@@ -304,17 +323,13 @@ def rk4_sensitivity_samples(
 
 
 @njit(cache=True, fastmath=SENSITIVITY_FASTMATH)
-def rk4_sensitivity_sample(
-    w, momentum, inertia, inertia_inv, held, integration, n_com, out, sens, work
-):
-    """`rk4_sensitivity_samples` over one sample: ``w`` and ``momentum`` = I S (3, n) advanced
+def rk4_sensitivity_sample(state, body, held, integration, n_com, out, sens, work):
+    """`rk4_sensitivity_samples` over one sample: the `VariationalState` ``state`` advanced
     in place, the new rates also into ``out`` (3,), S = I^-1 Z into ``sens`` (3, n)."""
-    n = momentum.shape[1]
+    n = state.momentum.shape[1]
     rates = np.empty((1, 3))
     rows = np.empty((n, 3))
-    rk4_sensitivity_samples(
-        w, momentum, inertia, inertia_inv, held, integration, n_com, rates, rows, work
-    )
+    rk4_sensitivity_samples(state, body, held, integration, n_com, rates, rows, work)
     out[0], out[1], out[2] = rates[0, 0], rates[0, 1], rates[0, 2]
     for c in range(n):
         sens[0, c], sens[1, c], sens[2, c] = rows[c, 0], rows[c, 1], rows[c, 2]

@@ -314,17 +314,17 @@ class Priors:
     holds the parameter at zero (known exactly).
 
     Attributes:
-        thrust_scale: SD of each jet's thrust scale s_j (fraction).
+        thrust_error: SD of each jet's thrust scale s_j (fraction).
         jet_misalignment: SD of each jet's misalignment components a_j1, a_j2, rad.
-        gyro_scale: SD of the gyro matrix's diagonal entries D_cc (fraction).
+        gyro_scale_error: SD of the gyro matrix's diagonal entries D_cc (fraction).
         gyro_misalignment: SD of its off-diagonal entries D_rc, rad.
         gyro_bias: SD of each axis's gyro bias b_c, rad/s.
         torque: SD of each axis's constant disturbance torque d_c, N m.
     """
 
-    thrust_scale: float = 0.0
+    thrust_error: float = 0.0
     jet_misalignment: float = 0.0
-    gyro_scale: float = 0.0
+    gyro_scale_error: float = 0.0
     gyro_misalignment: float = 0.0
     gyro_bias: float = 0.0
     torque: float = 0.0
@@ -346,9 +346,9 @@ class Priors:
             raise ValueError(f"sources must be an ErrorSources, got {type(sources).__name__}")
         torque_var = sum(getattr(sources, name) ** 2 for name in TORQUE_FIELDS) / 3.0
         return cls(
-            thrust_scale=sources.thrust_error / math.sqrt(3.0),
+            thrust_error=sources.thrust_error / math.sqrt(3.0),
             jet_misalignment=sources.jet_misalignment / math.sqrt(6.0),
-            gyro_scale=sources.gyro_scale_error / math.sqrt(3.0),
+            gyro_scale_error=sources.gyro_scale_error / math.sqrt(3.0),
             gyro_misalignment=sources.gyro_misalignment / math.sqrt(6.0),
             gyro_bias=sources.gyro_bias / math.sqrt(3.0),
             torque=math.sqrt(torque_var),
@@ -369,18 +369,18 @@ class Priors:
     @property
     def jets(self) -> bool:
         """The jets are calibrated (some jet parameter has a prior)."""
-        return self.thrust_scale > 0 or self.jet_misalignment > 0
+        return self.thrust_error > 0 or self.jet_misalignment > 0
 
     @property
     def jet_free(self) -> int:
         """Free calibration parameters per fired jet (0-3): its thrust scale and two
         misalignment components, those with a prior."""
-        return int(self.thrust_scale > 0) + 2 * int(self.jet_misalignment > 0)
+        return int(self.thrust_error > 0) + 2 * int(self.jet_misalignment > 0)
 
     @property
     def gyro_matrix(self) -> bool:
         """The gyro matrix is calibrated."""
-        return self.gyro_scale > 0 or self.gyro_misalignment > 0
+        return self.gyro_scale_error > 0 or self.gyro_misalignment > 0
 
     @property
     def any(self) -> bool:
@@ -389,11 +389,11 @@ class Priors:
 
     def gyro_matrix_sd(self) -> np.ndarray:
         """SDs of D's nine entries, row by row (9,)."""
-        return np.where(np.eye(3).ravel() > 0, self.gyro_scale, self.gyro_misalignment)
+        return np.where(np.eye(3).ravel() > 0, self.gyro_scale_error, self.gyro_misalignment)
 
     def jet_sd(self, n_jets: int) -> np.ndarray:
         """SDs of the jets' parameters, jet by jet [s, a1, a2] (3 n_jets,)."""
-        per_jet = [self.thrust_scale, self.jet_misalignment, self.jet_misalignment]
+        per_jet = [self.thrust_error, self.jet_misalignment, self.jet_misalignment]
         return np.tile(per_jet, n_jets)
 
 

@@ -39,10 +39,10 @@ MAGNITUDE_FIELDS = (
     "gyro_bias",
     "gyro_quantization",
     "gravity_gradient_torque",
-    "aerodynamic_torque",
-    "solar_pressure_torque",
+    "aero_torque",
+    "solar_torque",
 )
-TORQUE_FIELDS = ("gravity_gradient_torque", "aerodynamic_torque", "solar_pressure_torque")
+TORQUE_FIELDS = ("gravity_gradient_torque", "aero_torque", "solar_torque")
 
 
 @dataclass(frozen=True)
@@ -57,8 +57,8 @@ class ErrorSources:
         gyro_misalignment: per-axis sensing-direction error, rad in [0, pi/2].
         gyro_quantization: gyro resolution, rad/s per count (>= 0; 0 = none).
         gravity_gradient_torque: constant torque magnitude, N m (>= 0).
-        aerodynamic_torque: constant torque magnitude, N m (>= 0).
-        solar_pressure_torque: constant torque magnitude, N m (>= 0).
+        aero_torque: constant torque magnitude, N m (>= 0).
+        solar_torque: constant torque magnitude, N m (>= 0).
     """
 
     thrust_error: float = 0.0
@@ -68,8 +68,8 @@ class ErrorSources:
     gyro_misalignment: float = 0.0
     gyro_quantization: float = 0.0
     gravity_gradient_torque: float = 0.0
-    aerodynamic_torque: float = 0.0
-    solar_pressure_torque: float = 0.0
+    aero_torque: float = 0.0
+    solar_torque: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

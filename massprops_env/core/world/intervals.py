@@ -184,6 +184,7 @@ def minimize_over_box(
     value: Callable[[np.ndarray], np.ndarray],
     lo: np.ndarray,
     hi: np.ndarray,
+    *,
     rel_tol: float = 1e-3,
     abs_tol: float = 0.0,
     max_boxes: int = 400_000,
@@ -217,16 +218,7 @@ def minimize_over_box(
     settled = np.inf  # the smallest bound among the dropped boxes
     evaluated = 0
     while open_lo.shape[0]:
-        bounds = np.concatenate(
-            [
-                bound(open_lo[i : i + batch], open_hi[i : i + batch])
-                for i in range(0, open_lo.shape[0], batch)
-            ]
-        )
-        centres = 0.5 * (open_lo + open_hi)
-        values = np.concatenate(
-            [value(centres[i : i + batch]) for i in range(0, centres.shape[0], batch)]
-        )
+        bounds, centres, values = _bound_boxes(bound, value, open_lo, open_hi, batch)
         evaluated += open_lo.shape[0]
         k = int(np.argmin(values))
         if values[k] < best_value:
@@ -241,12 +233,33 @@ def minimize_over_box(
         if evaluated > max_boxes or (stop_below is not None and best_value < stop_below):
             lower = min(settled, float(np.min(bounds[~done])), best_value)
             return BoxMinimum(lower, best_value, best_point, evaluated, False)
-        side = np.argmax((open_hi - open_lo) / scale, axis=1)
-        rows = np.arange(open_lo.shape[0])
-        middle = 0.5 * (open_lo[rows, side] + open_hi[rows, side])
-        left_hi, right_lo = open_hi.copy(), open_lo.copy()
-        left_hi[rows, side] = middle
-        right_lo[rows, side] = middle
-        open_lo = np.concatenate([open_lo, right_lo])
-        open_hi = np.concatenate([left_hi, open_hi])
+        open_lo, open_hi = _bisect(open_lo, open_hi, scale)
     return BoxMinimum(min(settled, best_value), best_value, best_point, evaluated, True)
+
+
+def _bound_boxes(bound, value, open_lo, open_hi, batch: int):
+    """(the bounds of f over the boxes (N,), their centres (N, d), f there (N,)), ``batch``
+    boxes per call."""
+    bounds = np.concatenate(
+        [
+            bound(open_lo[i : i + batch], open_hi[i : i + batch])
+            for i in range(0, open_lo.shape[0], batch)
+        ]
+    )
+    centres = 0.5 * (open_lo + open_hi)
+    values = np.concatenate(
+        [value(centres[i : i + batch]) for i in range(0, centres.shape[0], batch)]
+    )
+    return bounds, centres, values
+
+
+def _bisect(open_lo, open_hi, scale):
+    """Each box (N, d) halved along its widest side relative to ``scale`` (d,): the lower
+    halves, then the upper ones."""
+    side = np.argmax((open_hi - open_lo) / scale, axis=1)
+    rows = np.arange(open_lo.shape[0])
+    middle = 0.5 * (open_lo[rows, side] + open_hi[rows, side])
+    left_hi, right_lo = open_hi.copy(), open_lo.copy()
+    left_hi[rows, side] = middle
+    right_lo[rows, side] = middle
+    return np.concatenate([open_lo, right_lo]), np.concatenate([left_hi, open_hi])

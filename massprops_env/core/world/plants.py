@@ -24,8 +24,8 @@ def crew_population(spread: float = 1.0) -> CrewPopulation:
     about the nominal member; 1.5 gives the out-of-range plants).
 
     One instance per spread and process: its certified bounds (`CrewPopulation.lambda_min`,
-    `CrewPopulation.com_bounds`, which the rate shield needs) take seconds and are cached on
-    the instance, so every env of a process computes them once. ValueError naming
+    `CrewPopulation.com_bounds`, which the rate shield needs) are a branch and bound each and
+    are cached on the instance, so every env of a process computes them once. ValueError naming
     ``population_spread`` for a spread below 1 or one that leaves no valid population.
     """
     if not (isinstance(spread, (int, float)) and math.isfinite(spread) and spread >= 1.0):

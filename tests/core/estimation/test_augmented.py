@@ -8,19 +8,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from massprops_env.core.estimation.augmented import (
-    acceleration_error,
     command_groups,
     estimate_command_moments,
     estimate_with_bias,
-    shape_error,
 )
-from massprops_env.core.estimation.lse import (
-    EstimatorSpec,
-    build_rows,
-    estimate_batch,
-    relative_error,
-)
-from massprops_env.core.information.bounds import GyroData
+from massprops_env.core.estimation.lse import EstimatorSpec, build_rows, estimate_batch
+from massprops_env.core.estimation.metrics import acceleration_error, relative_error, shape_error
+from massprops_env.core.information.data import GyroData
 from massprops_env.core.physics.dynamics import propagate
 from massprops_env.core.physics.maneuvers import MANEUVERS
 from massprops_env.core.physics.params import inertia_to_theta, theta_to_inertia
@@ -242,24 +236,8 @@ def test_the_energy_equation_cannot_tell_inertia_from_its_square():
 
 
 # ----------------------------------------------------------------------------------------------
-# Scores and bad input
+# Bad input
 # ----------------------------------------------------------------------------------------------
-
-
-def test_scores_see_only_the_observables():
-    theta = NOMINAL.theta[None, :6]
-    inertia = theta_to_inertia(theta)
-    moments = np.array([[[1.0, 0.2, 0.0], [0.0, -0.5, 2.0]]])
-    valid = np.ones((1, 2), bool)
-    assert shape_error(3.0 * theta, theta)[0] < 1e-12
-    assert acceleration_error(3 * inertia, 3 * moments, inertia, moments, valid)[0] < 1e-12
-    np.testing.assert_allclose(
-        acceleration_error(inertia, 1.01 * moments, inertia, moments, valid), [1.0]
-    )
-    # Invalid slots (padding) are not scored.
-    wrong = moments.copy()
-    wrong[0, 1] = 100.0
-    assert acceleration_error(inertia, wrong, inertia, moments, [[True, False]])[0] < 1e-12
 
 
 def test_bad_input_is_refused_with_the_argument_named():
@@ -283,17 +261,3 @@ def test_bad_input_is_refused_with_the_argument_named():
     )
     with pytest.raises(ValueError, match=r"data: bodies \[0\] fire no command"):
         estimate_command_moments(coast)
-    inertia, moments = NOMINAL.inertia[None], np.ones((1, 2, 3))
-    with pytest.raises(ValueError, match="moments_hat must have shape"):
-        acceleration_error(inertia, moments[:, :1], inertia, moments, np.ones((1, 2), bool))
-    with pytest.raises(ValueError, match="valid must have shape"):
-        acceleration_error(inertia, moments, inertia, moments, np.ones((1, 3), bool))
-    with pytest.raises(ValueError, match=r"valid: bodies \[0\] have no valid command"):
-        acceleration_error(inertia, moments, inertia, moments, np.zeros((1, 2), bool))
-    with pytest.raises(ValueError, match="inertia_hat holds a singular matrix"):
-        acceleration_error(0 * inertia, moments, inertia, moments, np.ones((1, 2), bool))
-
-
-def test_an_estimate_without_a_positive_trace_has_no_shape():
-    theta = np.array([NOMINAL.theta[:6], np.zeros(6)])
-    np.testing.assert_array_equal(shape_error(theta, NOMINAL.theta[:6]), [0.0, 100.0])

@@ -8,8 +8,8 @@ from massprops_env.core.estimation.lse import (
     EstimatorSpec,
     build_rows,
     estimate_batch,
-    relative_error,
 )
+from massprops_env.core.estimation.metrics import relative_error
 from massprops_env.core.physics.maneuvers import MANEUVERS, Maneuver, Segment
 from massprops_env.core.physics.params import MassProperties
 from massprops_env.core.physics.safer import SaferModel

@@ -6,11 +6,11 @@ from functools import cache
 import numpy as np
 import pytest
 
-from massprops_env.core.engine.episodes import stack_recordings
+from massprops_env.core.engine.recording import stack_recordings
 from massprops_env.core.estimation import map as map_estimator
-from massprops_env.core.estimation.augmented import shape_error
-from massprops_env.core.estimation.lse import relative_error
-from massprops_env.core.information.bounds import GyroData, OutputErrorModel, posterior
+from massprops_env.core.estimation.metrics import relative_error, shape_error
+from massprops_env.core.information.data import GyroData, OutputErrorModel
+from massprops_env.core.information.posterior import posterior
 from massprops_env.core.physics.maneuvers import MANEUVERS, Maneuver
 from massprops_env.core.physics.safer import SaferModel
 from massprops_env.core.world.calibration import JetFiring, Priors
@@ -68,7 +68,7 @@ def test_noise_free_map_recovers_the_observable_calibration_and_lands_where_the_
     scale of the inertia: not recovered, as no estimator could."""
     from scipy.linalg import eigh
 
-    from massprops_env.core.information.bounds import full_information
+    from massprops_env.core.information.fisher import full_information
 
     model = _layout("thrusting")
     truth = _draw_truth(model, np.random.default_rng(3), scale=0.5)

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from massprops_env.core.estimation.lse import relative_error
+from massprops_env.core.estimation.metrics import relative_error
 from massprops_env.core.estimation.ml import MLSettings, estimate, fit, least_squares_start
-from massprops_env.core.information.bounds import GyroData, OutputErrorModel, cramer_rao
+from massprops_env.core.information.data import GyroData, OutputErrorModel
+from massprops_env.core.information.fisher import cramer_rao
 from massprops_env.core.physics.dynamics import propagate
 from massprops_env.core.physics.maneuvers import MANEUVERS
 from massprops_env.core.physics.safer import SaferModel, moment_about_com

@@ -114,6 +114,8 @@ def _simulate_with_parameters(params, moments_origin, forces, dt, n_substeps, se
     from massprops_env.core.physics.dynamics import (
         Held,
         Integration,
+        RigidBody,
+        VariationalState,
         rk4_sample,
         rk4_sensitivity_sample,
     )
@@ -130,10 +132,8 @@ def _simulate_with_parameters(params, moments_origin, forces, dt, n_substeps, se
         moment = m_origin - np.cross(com, force) + torque
         if sensitivities:
             rk4_sensitivity_sample(
-                w,
-                momentum,
-                inertia,
-                inertia_inv,
+                VariationalState(w, momentum),
+                RigidBody(inertia, inertia_inv),
                 Held(moment, force, np.eye(3)),
                 Integration(dt, n_substeps),
                 3,

@@ -57,9 +57,9 @@ def test_the_priors_sds_are_those_of_the_drawn_errors():
     priors = Priors.from_sources(FLIGHT)
     drawn = _drawn_parameters(FLIGHT, 3000)
     expected = {
-        "s": priors.thrust_scale,
+        "s": priors.thrust_error,
         "a": priors.jet_misalignment,
-        "D_diag": priors.gyro_scale,
+        "D_diag": priors.gyro_scale_error,
         "D_off": priors.gyro_misalignment,
         "b": priors.gyro_bias,
         "d": priors.torque,
@@ -75,15 +75,15 @@ def test_the_priors_sds_are_those_of_the_drawn_errors():
 
 def test_the_priors_follow_the_notes_rules():
     priors = Priors.from_sources(FLIGHT)
-    assert priors.thrust_scale == pytest.approx(0.05 / math.sqrt(3))
+    assert priors.thrust_error == pytest.approx(0.05 / math.sqrt(3))
     assert priors.jet_misalignment == pytest.approx(math.radians(1.0) / math.sqrt(6))
-    assert priors.gyro_scale == pytest.approx(0.01 / math.sqrt(3))
+    assert priors.gyro_scale_error == pytest.approx(0.01 / math.sqrt(3))
     assert priors.gyro_misalignment == pytest.approx(math.radians(0.5) / math.sqrt(6))
     assert priors.gyro_bias == pytest.approx(math.radians(0.05) / math.sqrt(3))
     assert priors.torque == pytest.approx(math.sqrt((7.6e-5**2 + 7e-4**2 + 5e-6**2) / 3))
     assert priors.jets and priors.gyro_matrix and priors.any
     assert not Priors.from_sources(ErrorSources()).any
-    assert Priors.from_bounds(thrust_error=0.05) == Priors(thrust_scale=0.05 / math.sqrt(3))
+    assert Priors.from_bounds(thrust_error=0.05) == Priors(thrust_error=0.05 / math.sqrt(3))
 
 
 @pytest.mark.parametrize(
@@ -100,7 +100,7 @@ def test_bad_prior_bounds_are_named(bounds, message):
         Priors.from_bounds(**bounds)
 
 
-@pytest.mark.parametrize(("field", "value"), [("torque", -1e-4), ("gyro_scale", math.inf)])
+@pytest.mark.parametrize(("field", "value"), [("torque", -1e-4), ("gyro_scale_error", math.inf)])
 def test_bad_prior_sds_are_named(field, value):
     with pytest.raises(ValueError, match=f"priors {field}="):
         Priors(**{field: value})
@@ -159,7 +159,7 @@ def test_the_jets_forcing_is_the_moment_of_their_parameters():
 
 
 def test_calibration_values_invert_the_errors_of_given_parameters():
-    from massprops_env.core.information.bounds import OutputErrorModel
+    from massprops_env.core.information.data import OutputErrorModel
     from massprops_env.core.world.calibration import calibration_values
     from tests.core.flight_data import errors_from_parameters
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from massprops_env.core.engine.episodes import EpisodeBatch, EpisodeParams
+from massprops_env.core.engine.batch import EpisodeBatch
+from massprops_env.core.engine.params import EpisodeParams
 from massprops_env.core.estimation.lse import EstimatorSpec
 from massprops_env.core.physics.maneuvers import MANEUVERS
 from massprops_env.core.physics.params import GyroParams
@@ -24,7 +25,7 @@ def _params(errors: ErrorSources, noise_sd=0.0, **overrides) -> EpisodeParams:
         estimator=EstimatorSpec(),
         plants=PlantDistribution(model.nominal),
         plant="randomized",
-        record=True,
+        record_episode=True,
         errors=errors,
         **overrides,
     )
@@ -137,7 +138,7 @@ def test_the_erring_plant_agrees_with_an_independent_integrator():
     integrated by scipy's DOP853, give the gyro's rates (noise-free, gyro matrix undone)."""
     sources = ErrorSources(
         thrust_error=0.05, jet_misalignment=1.0 * DEG, gyro_scale_error=0.01,
-        gyro_misalignment=0.5 * DEG, aerodynamic_torque=7e-4, gravity_gradient_torque=7.6e-5,
+        gyro_misalignment=0.5 * DEG, aero_torque=7e-4, gravity_gradient_torque=7.6e-5,
     )  # fmt: skip
     engine = EpisodeBatch(_params(sources, n_substeps=4), 1)
     engine.reset([0], [np.random.default_rng(8)])
@@ -166,7 +167,7 @@ def test_the_erring_plant_agrees_with_an_independent_integrator():
 
 
 def test_a_disturbance_torque_has_its_magnitude_and_spins_a_coasting_body_up():
-    sources = ErrorSources(aerodynamic_torque=7e-4)
+    sources = ErrorSources(aero_torque=7e-4)
     engine = EpisodeBatch(_params(sources), 1)
     engine.reset([0], [np.random.default_rng(1)])
     engine.step(np.array([0]))  # coast for a second
@@ -179,7 +180,7 @@ def test_a_disturbance_torque_has_its_magnitude_and_spins_a_coasting_body_up():
 
 
 def test_same_seed_same_errors_other_seed_other_errors():
-    sources = ErrorSources(thrust_error=0.05, gyro_bias=0.05 * DEG, solar_pressure_torque=5e-6)
+    sources = ErrorSources(thrust_error=0.05, gyro_bias=0.05 * DEG, solar_torque=5e-6)
     a, b = _fly(sources, seed=5), _fly(sources, seed=5)
     np.testing.assert_array_equal(a.recording(0).measured, b.recording(0).measured)
     np.testing.assert_array_equal(a.errors[0].thrust_factor, b.errors[0].thrust_factor)
@@ -196,7 +197,7 @@ def test_same_seed_same_errors_other_seed_other_errors():
         ("jet_misalignment", 2.0, "at most pi/2"),
         ("gyro_misalignment", 1.6, "at most pi/2"),
         ("gyro_bias", -1e-3, "non-negative"),
-        ("aerodynamic_torque", float("nan"), "non-negative finite"),
+        ("aero_torque", float("nan"), "non-negative finite"),
     ],
 )
 def test_bad_error_sources_name_the_field(field, value, message):

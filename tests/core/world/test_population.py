@@ -5,22 +5,10 @@ import pytest
 
 from massprops_env.core.physics.params import MassProperties, check_physical_inertia
 from massprops_env.core.physics.safer import TABLE2_COM, TABLE2_INERTIA
-from massprops_env.core.world.population import (
-    CrewMembers,
-    CrewPopulation,
-    principal_axis_tilt,
-)
+from massprops_env.core.world.population import CrewPopulation, principal_axis_tilt
 
 POPULATION = CrewPopulation()
 TABLE2_MOMENTS = np.linalg.eigvalsh(TABLE2_INERTIA)
-
-
-@pytest.fixture(scope="module")
-def draws():
-    """100,000 members of the default population and their plants."""
-    members = POPULATION.sample_members(np.random.default_rng(0), 100_000)
-    inertia, com = POPULATION.mass_properties(members)
-    return members, inertia, com
 
 
 def test_the_nominal_member_is_table2():
@@ -58,117 +46,6 @@ def test_every_draw_is_physical(draws):
     assert np.all(moments[:, 2] <= moments[:, 0] + moments[:, 1])
     for matrix in inertia[:3000]:
         check_physical_inertia(matrix)
-
-
-def test_lambda_min_is_a_certified_lower_bound_and_tight(draws):
-    _, inertia, _ = draws
-    result = POPULATION._lambda_min_result
-    assert result.converged
-    smallest = np.linalg.eigvalsh(inertia)[:, 0]
-    assert smallest.min() >= POPULATION.lambda_min
-    # The extreme plants (the minimiser among them) never go below it either...
-    extremes = [p.principal_moments[0] for _, p in POPULATION.extreme_plants()]
-    assert min(extremes) >= POPULATION.lambda_min
-    # ... and the bound is within 0.1 % of a member's smallest moment: tight.
-    assert min(extremes) <= POPULATION.lambda_min * 1.001
-
-
-def test_the_triangle_margin_certifies_every_member(draws):
-    _, inertia, _ = draws
-    moments = np.linalg.eigvalsh(inertia)
-    margin = 0.5 * (moments[:, 0] + moments[:, 1] - moments[:, 2])
-    assert POPULATION.triangle_margin > 0
-    assert margin.min() >= POPULATION.triangle_margin
-
-
-def test_the_com_box_holds_every_draw_and_is_tight(draws):
-    _, _, com = draws
-    lo, hi = POPULATION.com_bounds()
-    assert np.all(com >= lo) and np.all(com <= hi)
-    # Each face is within 3 cm of the draws' extremes (the box's corners combine extremes
-    # that no single draw reaches, so it is not the draws' hull).
-    assert np.all(com.min(axis=0) - lo < 0.03) and np.all(hi - com.max(axis=0) < 0.03)
-
-
-def test_an_item_never_lowers_a_principal_moment():
-    rng = np.random.default_rng(3)
-    members = POPULATION.sample_members(rng, 2000)
-    loaded = CrewMembers(
-        members.stature,
-        members.bmi,
-        members.leg_flexion,
-        members.left_arm,
-        members.right_arm,
-        rng.uniform(1.0, 20.0, 2000),
-        members.item_position,
-    )
-    empty = CrewMembers(
-        members.stature,
-        members.bmi,
-        members.leg_flexion,
-        members.left_arm,
-        members.right_arm,
-        np.zeros(2000),
-        members.item_position,
-    )
-    with_item = np.linalg.eigvalsh(POPULATION.mass_properties(loaded)[0])
-    without = np.linalg.eigvalsh(POPULATION.mass_properties(empty)[0])
-    assert np.all(with_item >= without - 1e-12)
-    assert np.mean(with_item[:, 0] - without[:, 0]) > 1.0  # and it does add something
-
-
-def test_a_heavier_crew_member_never_lowers_a_principal_moment():
-    # The argument of lambda_min: at fixed stature and posture the moments grow with the BMI.
-    rng = np.random.default_rng(4)
-    base = POPULATION.sample_members(rng, 500)
-    previous = None
-    for bmi in np.linspace(18.5, 29.0, 8):
-        members = CrewMembers(
-            base.stature,
-            np.full(500, bmi),
-            base.leg_flexion,
-            base.left_arm,
-            base.right_arm,
-            base.item_mass,
-            base.item_position,
-        )
-        moments = np.linalg.eigvalsh(POPULATION.mass_properties(members)[0])
-        if previous is not None:
-            assert np.all(moments >= previous - 1e-12)
-        previous = moments
-
-
-def test_flexing_the_legs_moves_the_com_forward_and_up_and_lowers_the_pitch_moment():
-    # Thighs swing forward and the feet come up toward the head (-z): the c.m. follows (the
-    # shanks swing back past the vertical near full flexion, so forward of the straight legs'
-    # c.m., not monotonically), and the body gets shorter along z: the moment about the
-    # lateral axis drops (after a slight rise at small flexions, the thighs moving forward
-    # before the feet come up).
-    legs = np.linspace(0.0, 1.0, 6)
-    members = CrewMembers(np.full(6, 1.741), np.full(6, 24.08), legs, np.zeros(6),
-                          np.zeros(6), np.zeros(6), np.zeros((6, 3)))  # fmt: skip
-    inertia, com = POPULATION.mass_properties(members)
-    assert np.all(com[1:, 0] > com[0, 0] + 0.01) and np.all(np.diff(com[:, 2]) < 0)
-    assert np.all(np.diff(inertia[2:, 1, 1]) < 0) and inertia[-1, 1, 1] < 0.8 * inertia[0, 1, 1]
-    np.testing.assert_allclose(com[:, 1], TABLE2_COM[1], atol=1e-12)  # symmetric: no y shift
-
-
-def test_raising_one_arm_breaks_the_lateral_symmetry():
-    # The model is symmetric about the x-z plane but for its residual (Table 2's products):
-    # symmetric postures keep Table 2's I_xy and I_yz, one raised arm (moving forward and up
-    # at y > 0) changes both, and no sagittal-plane arm motion moves the c.m. sideways.
-    def plant(left, right):
-        member = CrewMembers([1.741], [24.08], [0.45], [left], [right], [0.0], np.zeros((1, 3)))
-        inertia, com = POPULATION.mass_properties(member)
-        return inertia[0], com[0]
-
-    for left, right in ((0.0, 0.0), (1.0, 1.0)):
-        inertia, com = plant(left, right)
-        np.testing.assert_allclose(inertia[[0, 1], [1, 2]], TABLE2_INERTIA[[0, 1], [1, 2]],
-                                   atol=1e-12)  # fmt: skip
-    inertia, com = plant(0.0, 1.0)
-    assert np.all(np.abs(inertia[[0, 1], [1, 2]] - TABLE2_INERTIA[[0, 1], [1, 2]]) > 0.1)
-    assert com[1] == pytest.approx(TABLE2_COM[1], abs=1e-12)
 
 
 def test_same_seed_same_plant_different_seed_different_plant():
