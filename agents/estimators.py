@@ -1,7 +1,7 @@
 """Every estimator on the same recorded episodes: what `massprops evaluate --estimators` runs.
 
 An evaluation rollout with ``record_episode=True`` hands over each episode's gyro samples and
-commands (`massprops_env.core.engine.episodes.EpisodeRecording`); here they are estimated afresh by
+commands (`massprops_env.core.engine.recording.EpisodeRecording`); here they are estimated afresh by
 each named estimator from the core, so every estimator sees exactly the data the policy
 produced:
 
@@ -28,7 +28,7 @@ and, for a true plant with errors the nominal model lacks (`massprops_env.core.w
   ``flight``, or a `massprops_env.core.world.calibration.Priors`), so that a flight computer can
   assume its hardware specification in any world. The jets each interval fired are
   recovered from its nominal commands. Beside its eps it reports each episode's posterior
-  bounds at the true plant (`massprops_env.core.information.bounds.posterior`: posterior_I,
+  bounds at the true plant (`massprops_env.core.information.posterior.posterior`: posterior_I,
   posterior_shape, posterior_R, posterior_Iinv_m) under those priors, and whether its
   residuals are white.
 
@@ -45,14 +45,24 @@ posterior bound.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-BASE_ESTIMATORS = ("lse", "bias_compensated", "ml")
-"""The estimators of the idealised world (no jet, gyro or environment errors)."""
+from massprops_env.config import ESTIMATORS as ENV_ESTIMATORS
+from massprops_env.core.estimation.metrics import (
+    acceleration_error,
+    relative_error,
+    shape_error,
+)
+from massprops_env.core.information.posterior import POSTERIOR_FIGURES
+
+BASE_ESTIMATORS = (*ENV_ESTIMATORS, "ml")
+"""The estimators of the idealised world (no jet, gyro or environment errors): the env's own
+(`massprops_env.config.ESTIMATORS`, the ones an episode can run online) and the ML."""
 ESTIMATORS = (
     *BASE_ESTIMATORS,
     "lse_bias",
@@ -61,6 +71,7 @@ ESTIMATORS = (
     "lse_commands",
     "map",
 )
+"""Every estimator an evaluation can run on recorded episodes (``--estimators``)."""
 CALIBRATED_ESTIMATORS = ("map",)
 """The estimators that take priors on the calibration (and report posterior bounds)."""
 
@@ -158,8 +169,8 @@ def estimate_episodes(
         world: the bounds of the errors the episodes were flown with (an ErrorSources), for
             the default priors; not needed for episodes flown without errors.
     """
-    from massprops_env.core.engine.episodes import stack_recordings
-    from massprops_env.core.estimation.augmented import command_groups, shape_error
+    from massprops_env.core.engine.recording import stack_recordings
+    from massprops_env.core.estimation.augmented import command_groups
 
     n = len(recordings)
     if n == 0:
@@ -211,28 +222,26 @@ def estimate_episodes(
             out[name]["accel"][index] = _acceleration_errors(
                 theta, moments, groups, data.com, true_inertia, true_moments
             )
-    results = {}
-    for name in names:
-        theta = out[name]["theta"]
-        eps_i = _relative_error(theta[:, :6], truth[:, :6])
-        eps_r = _relative_error(theta[:, 6:9], truth[:, 6:9]) if estimate_com else None
-        extra = {}
-        if name in CALIBRATED_ESTIMATORS:
-            extra = {field: out[name][field] for field in (*POSTERIOR_FIELDS, "white")}
-            if not estimate_com:
-                extra["posterior_R"] = None
-        results[name] = EstimatorEpisodes(
-            eps_i,
-            eps_r,
-            out[name]["ok"],
-            shape_error(theta, truth),
-            out[name]["accel"],
-            **extra,
-        )
-    return results
+    return {name: _scored(name, out[name], truth, estimate_com) for name in names}
 
 
-POSTERIOR_FIELDS = ("posterior_I", "posterior_shape", "posterior_R", "posterior_Iinv_m")
+def _scored(name: str, out: dict, truth: np.ndarray, estimate_com: bool) -> EstimatorEpisodes:
+    """One estimator's `EstimatorEpisodes` from its collected estimates ``out`` (theta, ok,
+    accel and, with priors, the posterior fields and white) against the true ``truth``."""
+    theta = out["theta"]
+    eps_i = relative_error(theta[:, :6], truth[:, :6])
+    eps_r = relative_error(theta[:, 6:9], truth[:, 6:9]) if estimate_com else None
+    extra = {}
+    if name in CALIBRATED_ESTIMATORS:
+        extra = {field: out[field] for field in (*POSTERIOR_FIELDS, "white")}
+        if not estimate_com:
+            extra["posterior_R"] = None
+    return EstimatorEpisodes(
+        eps_i, eps_r, out["ok"], shape_error(theta, truth), out["accel"], **extra
+    )
+
+
+POSTERIOR_FIELDS = POSTERIOR_FIGURES
 
 
 def _estimate_map(recordings: Sequence, data, estimate_com: bool, groups, priors):
@@ -242,22 +251,13 @@ def _estimate_map(recordings: Sequence, data, estimate_com: bool, groups, priors
     jet force the c.m. has no information: the LSE's answer there, not converged, and an
     infinite bound."""
     from massprops_env.core.estimation import map as map_estimator
-    from massprops_env.core.information.bounds import GyroData, bound_targets, posterior
+    from massprops_env.core.information.posterior import bound_targets, posterior
     from massprops_env.core.physics.safer import SaferModel
     from massprops_env.core.world.calibration import JetFiring, calibration_values
 
     model = SaferModel()
     jets = JetFiring.from_commands(model, data.moment_origin, data.force)
-    data = GyroData(
-        data.measured,
-        data.moment_origin,
-        data.force,
-        data.com,
-        data.dt,
-        data.noise_sd,
-        data.n_substeps,
-        jets,
-    )
+    data = dataclasses.replace(data, jets=jets)
     k = 9 if estimate_com else 6
     theta = np.zeros((data.batch, k))
     converged = np.zeros(data.batch, dtype=bool)
@@ -325,10 +325,9 @@ def _true_moments(recordings: Sequence, groups) -> np.ndarray:
 
 
 def _acceleration_errors(theta, moments, groups, com, true_inertia, true_moments) -> np.ndarray:
-    """eps(I^-1 m) per body (`core.augmented.acceleration_error`), percent: the estimate's
-    inertia with its own moments about the c.m. (``moments``) or the nominal ones about its
-    c.m.; NaN where nothing fired, 100 % for a singular estimate."""
-    from massprops_env.core.estimation.augmented import acceleration_error
+    """eps(I^-1 m) per body (`massprops_env.core.estimation.metrics.acceleration_error`),
+    percent: the estimate's inertia with its own moments about the c.m. (``moments``) or the
+    nominal ones about its c.m.; NaN where nothing fired, 100 % for a singular estimate."""
     from massprops_env.core.physics.params import theta_to_inertia
     from massprops_env.core.physics.safer import moment_about_com
 
@@ -352,12 +351,6 @@ def _acceleration_errors(theta, moments, groups, com, true_inertia, true_moments
     return out
 
 
-def _relative_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    from massprops_env.core.estimation.lse import relative_error
-
-    return relative_error(estimate, truth)
-
-
 def _estimate(name: str, data, estimate_com: bool, groups=None):
     """(theta (B, 6 or 9), converged (B,), the command groups' moments about the c.m.
     (B, C, 3) if the estimator estimates them, else None) of one estimator on one batch of
@@ -369,7 +362,7 @@ def _estimate(name: str, data, estimate_com: bool, groups=None):
     )
     from massprops_env.core.estimation.lse import EstimatorSpec, estimate_batch
     from massprops_env.core.estimation.ml import estimate as ml_estimate
-    from massprops_env.core.information.bounds import OutputErrorModel
+    from massprops_env.core.information.data import OutputErrorModel
 
     if name in ("lse_bias", "bias_compensated_bias"):
         result = estimate_with_bias(data, estimate_com, compensate=name != "lse_bias")

@@ -254,6 +254,7 @@ def evaluate_policies(
     env_id: str,
     env_kwargs: dict[str, Any],
     seeds: tuple[int, int],
+    *,
     processes: int = 1,
     estimators: tuple[str, ...] = (),
     ray_address: str | None = None,
@@ -281,7 +282,7 @@ def evaluate_policies(
         check_policy_spec(spec)
         trained = run_env_config(spec)
         if trained is not None and (
-            trained[0] != env_id or _episodes_of(trained[1]) != _episodes_of(env_kwargs)
+            trained[0] != env_id or episode_config(trained[1]) != episode_config(env_kwargs)
         ):
             raise ValueError(
                 f"{spec!r} was trained on {trained[0]} with other env kwargs than this "
@@ -364,11 +365,16 @@ policy may be flown on other plants than it was trained on, shielded or not (``-
 ``--rate-shield``)."""
 
 
-def _episodes_of(kwargs: dict[str, Any]) -> EnvConfig:
-    """The env config with the `NEUTRAL_FIELDS`, the `PLANT_FIELDS` and the true plant's
-    errors (`ERROR_FIELDS`: a policy may be flown in another world than it was trained in,
-    which is what the robustness evaluation does) at their defaults (set before the config
-    is built: a plant file a policy was trained on need not exist where it is evaluated)."""
+def episode_config(kwargs: dict[str, Any]) -> EnvConfig:
+    """What of the env kwargs ``kwargs`` a trained policy depends on, as an env config: two
+    kwargs whose configs are equal give a policy the same dynamics and observations, so a
+    policy trained with one may be evaluated (`evaluate_policies`) or flown in every world
+    (`agents.robustness.clean_base`) with the other.
+
+    The `NEUTRAL_FIELDS`, the `PLANT_FIELDS` and the true plant's errors (`ERROR_FIELDS`: a
+    policy may be flown in another world than it was trained in, which is what the
+    robustness evaluation does) are at their defaults (set before the config is built: a
+    plant file a policy was trained on need not exist where it is evaluated)."""
     reset = NEUTRAL_FIELDS + PLANT_FIELDS + ERROR_FIELDS
     defaults = EnvConfig()
     return EnvConfig(**{**_tupled(kwargs), **{f: getattr(defaults, f) for f in reset}})
@@ -721,6 +727,7 @@ def evaluate_and_report(
     env_id: str,
     env_kwargs: dict[str, Any],
     seeds: tuple[int, int],
+    *,
     out_dir: Path | None = None,
     processes: int = 1,
     estimators: tuple[str, ...] = (),
@@ -735,10 +742,10 @@ def evaluate_and_report(
         env_id,
         env_kwargs,
         seeds,
-        processes,
-        estimators,
-        ray_address,
-        progress,
+        processes=processes,
+        estimators=estimators,
+        ray_address=ray_address,
+        progress=progress,
         priors=priors,
     )
     summary = summarize(results, env_id, seeds)

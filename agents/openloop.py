@@ -28,6 +28,7 @@ import numpy as np
 
 from agents.cem import CemSettings, cem_search, coast_probs
 from massprops_env.config import ENV_DEFAULTS, EnvConfig
+from massprops_env.core.engine.objective import OBJECTIVES
 from massprops_env.core.physics.safer import COMMAND_NAMES
 from massprops_env.policies import ELAPSED_INDEX
 from massprops_env.vector_env import SaferVectorEnv
@@ -50,8 +51,15 @@ def resolve_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None = None) ->
 # ----------------------------------------------------------------------------------------------
 
 
-def _choice_shape(config: EnvConfig) -> tuple[int, int]:
-    """(dimensions per step, choices per dimension): (1, 13) discrete, (6, 3) multidiscrete."""
+PLAN_STRUCTURE = ("action_mode", "decision_interval", "episode_duration")
+"""The env config fields an open-loop timeline is tied to: a plan (and the oracle's
+timelines) replays only in an env with the same (one action per decision step, of the same
+form, for the same number of steps)."""
+
+
+def choice_shape(config: EnvConfig) -> tuple[int, int]:
+    """(dimensions per step, choices per dimension) of an open-loop timeline in an env of
+    ``config``: (1, 13) discrete, (6, 3) multidiscrete."""
     return (1, len(COMMAND_NAMES)) if config.action_mode == "discrete" else (6, 3)
 
 
@@ -68,12 +76,6 @@ def final_scores(env_config: EnvConfig, eps_i, eps_r, violated) -> np.ndarray:
         score = 0.5 * (score + np.clip(np.log10(np.maximum(eps_r, 1e-300)), lo, hi))
     return np.where(violated, hi, score)
 
-
-OBJECTIVES = ("lse", "crlb", "posterior")
-"""What an open-loop timeline is optimized for: the onboard LSE's final error, the final
-Cramér–Rao bound of the data (A-optimal design: what an efficient estimator can reach), or
-the final posterior (Van Trees) bound under priors on the jets' and the gyro's calibration
-(what any estimator can reach when they are uncertain)."""
 
 POSTERIOR_FALLBACK_PRIORS = "flight"
 """The priors of the posterior objective in a world that puts none in play (the clean one):
@@ -329,23 +331,106 @@ class OpenLoopPlan:
         return cls.from_dict(data)
 
 
+@dataclass(frozen=True)
+class OpenLoopSettings:
+    """The open-loop optimizer's settings (`optimize_openloop`), validated at construction:
+    ValueError naming the bad field.
+
+    Attributes:
+        n_plants: training plants.
+        population: timelines sampled per generation.
+        generations: CEM iterations.
+        elite: timelines the distribution is fitted to (best so far).
+        smoothing: weight of the elite frequencies in each update, (0, 1].
+        min_prob: floor of every action probability (keeps exploring), [0, 1 / choices).
+        initial_coast_prob: initial probability of coasting at every step, (0, 1).
+        rate_margin: share of the rate limit a training episode's peak |w| may reach, (0, 1].
+        seed: seed of the sampling.
+        plant_seed_base: first training-plant seed (keep it away from evaluation seeds).
+        objective: "lse" (the onboard LSE's final error) or "crlb" (the final Cramér–Rao
+            bound: optimal experiment design for an efficient estimator; the ``oed``
+            baseline) or "posterior" (the final posterior bound under calibration priors;
+            the ``oed_posterior`` baseline) (`OBJECTIVES`).
+        priors: the posterior objective's priors (an error preset's name); None: the
+            world's own error bounds, or `POSTERIOR_FALLBACK_PRIORS` in a world without
+            errors (`objective_env_kwargs`: ValueError if they put no prior in play).
+    """
+
+    n_plants: int = 16
+    population: int = 64
+    generations: int = 40
+    elite: int = 8
+    smoothing: float = 0.7
+    min_prob: float = 0.002
+    initial_coast_prob: float = 0.7
+    rate_margin: float = 0.95
+    seed: int = 0
+    plant_seed_base: int = TRAINING_SEED_BASE
+    objective: str = "lse"
+    priors: str | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n_plants, (int, np.integer)) or self.n_plants < 1:
+            raise ValueError(f"n_plants={self.n_plants!r}: must be a positive integer")
+        _ = self.cem  # validates population, generations, elite, smoothing, min_prob
+        if not 0.0 < self.rate_margin <= 1.0:
+            raise ValueError(f"rate_margin={self.rate_margin!r}: must lie in (0, 1]")
+        if not 0.0 < self.initial_coast_prob < 1.0:
+            raise ValueError(f"initial_coast_prob={self.initial_coast_prob!r}: must lie in (0, 1)")
+        for name in ("seed", "plant_seed_base"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ValueError(f"{name}={value!r}: must be a non-negative integer")
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective={self.objective!r}: must be one of {OBJECTIVES}")
+        if self.priors is not None and self.objective != "posterior":
+            raise ValueError(f"priors={self.priors!r}: only the 'posterior' objective takes priors")
+
+    @property
+    def cem(self) -> CemSettings:
+        """The generation loop's settings."""
+        return CemSettings(
+            self.population, self.generations, self.elite, self.smoothing, self.min_prob
+        )
+
+    def as_plan_settings(self, priors: str | None) -> dict[str, Any]:
+        """What a plan records of these settings (`OpenLoopPlan.settings`): every field but
+        the priors, and for the posterior objective the ``priors`` resolved for the world
+        (None: the world's own bounds)."""
+        settings = {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "priors"
+        }
+        if self.objective == "posterior":
+            settings["priors"] = priors
+        return settings
+
+
+OPENLOOP_SETTINGS = tuple(f.name for f in dataclasses.fields(OpenLoopSettings))
+"""`OpenLoopSettings`' fields: the keyword arguments `optimize_openloop` takes besides it."""
+
+
+def openloop_settings(settings: OpenLoopSettings | None = None, **options: Any) -> OpenLoopSettings:
+    """``settings`` (default `OpenLoopSettings()`) with the fields ``options`` over it;
+    TypeError naming an option that is no field (`OPENLOOP_SETTINGS`)."""
+    unknown = sorted(set(options) - set(OPENLOOP_SETTINGS))
+    if unknown:
+        raise TypeError(
+            f"unknown open-loop settings {unknown}; known: {', '.join(OPENLOOP_SETTINGS)}"
+        )
+    if settings is None:
+        return OpenLoopSettings(**options)
+    if not isinstance(settings, OpenLoopSettings):
+        raise TypeError(f"settings={settings!r}: must be an OpenLoopSettings")
+    return dataclasses.replace(settings, **options) if options else settings
+
+
 def optimize_openloop(
     env_id: str,
     env_kwargs: dict[str, Any] | None = None,
+    settings: OpenLoopSettings | None = None,
     *,
-    n_plants: int = 16,
-    population: int = 64,
-    generations: int = 40,
-    elite: int = 8,
-    smoothing: float = 0.7,
-    min_prob: float = 0.002,
-    initial_coast_prob: float = 0.7,
-    rate_margin: float = 0.95,
-    seed: int = 0,
-    plant_seed_base: int = TRAINING_SEED_BASE,
-    objective: str = "lse",
-    priors: str | None = None,
     verbose: bool = False,
+    **options: Any,
 ) -> OpenLoopPlan:
     """Optimize a jet timeline by the cross-entropy method on ``n_plants`` training plants.
 
@@ -373,95 +458,63 @@ def optimize_openloop(
 
     Args:
         env_id, env_kwargs: the env (kwargs over the id's registered defaults).
-        n_plants: training plants.
-        population: timelines sampled per generation.
-        generations: CEM iterations.
-        elite: timelines the distribution is fitted to (best so far).
-        smoothing: weight of the elite frequencies in each update, (0, 1].
-        min_prob: floor of every action probability (keeps exploring).
-        initial_coast_prob: initial probability of coasting at every step.
-        rate_margin: share of the rate limit a training episode's peak |w| may reach.
-        seed: seed of the sampling.
-        plant_seed_base: first training-plant seed (keep it away from evaluation seeds).
-        objective: "lse" (the onboard LSE's final error) or "crlb" (the final Cramér–Rao
-            bound: optimal experiment design for an efficient estimator; the ``oed``
-            baseline) or "posterior" (the final posterior bound under calibration priors;
-            the ``oed_posterior`` baseline).
-        priors: the posterior objective's priors (an error preset's name); None: the
-            world's own error bounds, or `POSTERIOR_FALLBACK_PRIORS` in a world without
-            errors (`objective_env_kwargs`: ValueError if they put no prior in play).
+        settings: the search's `OpenLoopSettings` (default: their defaults).
         verbose: print the progress of every generation.
+        **options: `OpenLoopSettings` fields over ``settings`` (``n_plants=4``, ...).
 
     Returns:
         the best timeline found, as an `OpenLoopPlan`.
     """
-    if not isinstance(n_plants, (int, np.integer)) or n_plants < 1:
-        raise ValueError(f"n_plants={n_plants!r}: must be a positive integer")
-    cem = CemSettings(population, generations, elite, smoothing, min_prob)
-    if not 0.0 < rate_margin <= 1.0:
-        raise ValueError(f"rate_margin={rate_margin!r}: must lie in (0, 1]")
-    if not 0.0 < initial_coast_prob < 1.0:
-        raise ValueError(f"initial_coast_prob={initial_coast_prob!r}: must lie in (0, 1)")
+    settings = openloop_settings(settings, **options)
     started = time.perf_counter()
     kwargs = resolve_env_kwargs(env_id, env_kwargs)
-    tracking = objective_env_kwargs(kwargs, objective, priors)
+    tracking = objective_env_kwargs(kwargs, settings.objective, settings.priors)
     env = SaferVectorEnv(
-        num_envs=population * n_plants, **{**kwargs, **tracking}, autoreset_mode="SameStep"
+        num_envs=settings.population * settings.n_plants,
+        **{**kwargs, **tracking},
+        autoreset_mode="SameStep",
     )
-    config = env.config
-    dims, choices = _choice_shape(config)
-    cem.check_choices(choices)
-    plant_seeds = tuple(plant_seed_base + i for i in range(n_plants))
-    seeds = np.array([plant_seeds])  # one problem, the training plants its replicas
-
-    def score(candidates: np.ndarray):
-        return replica_scores(env, candidates, seeds, rate_margin, objective)
-
-    def report(generation: int, scores: np.ndarray) -> None:
-        best = scores[0]
-        print(
-            f"generation {generation + 1}/{generations}: best {best[0]:.3f} "
-            f"({objective} {10 ** best[0]:.4f} %), elite mean {best.mean():.3f}"
-        )
-
-    probs = coast_probs(config.max_episode_steps, dims, choices, initial_coast_prob)
-    found = cem_search(
-        score,
-        probs[None],
-        cem,
-        [np.random.default_rng(seed)],
-        on_generation=report if verbose else None,
-    )
+    plant_seeds = tuple(settings.plant_seed_base + i for i in range(settings.n_plants))
+    found = _search(env, settings, plant_seeds, verbose)
     best = found.actions[0, 0]
-    actions = best[:, 0] if config.action_mode == "discrete" else best
-    settings = {
-        "n_plants": n_plants,
-        "population": population,
-        "generations": generations,
-        "elite": elite,
-        "smoothing": smoothing,
-        "min_prob": min_prob,
-        "initial_coast_prob": initial_coast_prob,
-        "rate_margin": rate_margin,
-        "seed": seed,
-        "plant_seed_base": plant_seed_base,
-        "objective": objective,
-    }
-    if objective == "posterior":
-        settings["priors"] = tracking.get("priors")
     return OpenLoopPlan(
         env_id=env_id,
         env_kwargs=kwargs,
-        actions=actions,
+        actions=best[:, 0] if env.config.action_mode == "discrete" else best,
         plant_seeds=plant_seeds,
         objective=float(found.scores[0, 0]),
-        settings=settings,
+        settings=settings.as_plan_settings(tracking.get("priors")),
         history=tuple(found.history[0]),
         wall_time_s=time.perf_counter() - started,
     )
 
 
-_STRUCTURE = ("action_mode", "decision_interval", "episode_duration")
+def _search(env: SaferVectorEnv, settings: OpenLoopSettings, plant_seeds, verbose: bool):
+    """`cem_search`'s result for the one problem of flying ``env``'s training plants
+    (reset seeds ``plant_seeds``); ``verbose``: print every generation's best."""
+    config, cem = env.config, settings.cem
+    dims, choices = choice_shape(config)
+    cem.check_choices(choices)
+    seeds = np.array([plant_seeds])  # one problem, the training plants its replicas
+
+    def score(candidates: np.ndarray):
+        return replica_scores(env, candidates, seeds, settings.rate_margin, settings.objective)
+
+    def report(generation: int, scores: np.ndarray) -> None:
+        best = scores[0]
+        print(
+            f"generation {generation + 1}/{settings.generations}: best {best[0]:.3f} "
+            f"({settings.objective} {10 ** best[0]:.4f} %), elite mean {best.mean():.3f}"
+        )
+
+    probs = coast_probs(config.max_episode_steps, dims, choices, settings.initial_coast_prob)
+    return cem_search(
+        score,
+        probs[None],
+        cem,
+        [np.random.default_rng(settings.seed)],
+        on_generation=report if verbose else None,
+    )
 
 
 class OpenLoopPolicy:
@@ -481,7 +534,7 @@ class OpenLoopPolicy:
 
     def reset(self, env: SaferVectorEnv) -> None:
         plan_config = self.plan.config
-        for key in _STRUCTURE:
+        for key in PLAN_STRUCTURE:
             if getattr(env.config, key) != getattr(plan_config, key):
                 raise ValueError(
                     f"the open-loop plan was optimized for {key}={getattr(plan_config, key)!r}, "

@@ -52,9 +52,10 @@ import numpy as np
 
 from agents.cem import CemSettings, cem_search, concentrated_probs
 from agents.openloop import (
-    _STRUCTURE,
+    OPENLOOP_SETTINGS,
+    PLAN_STRUCTURE,
     OpenLoopPlan,
-    _choice_shape,
+    choice_shape,
     decision_steps,
     objective_env_kwargs,
     optimize_openloop,
@@ -248,7 +249,7 @@ class OraclePolicy:
             raise ValueError(f"plan={plan!r}: must be an OpenLoopPlan")
         if plan.env_id != self.env_id:
             raise ValueError(f"plan: optimized for {plan.env_id}, not {self.env_id}")
-        for key in _STRUCTURE:
+        for key in PLAN_STRUCTURE:
             if getattr(plan.config, key) != getattr(self.config, key):
                 raise ValueError(
                     f"plan: optimized for {key}={getattr(plan.config, key)!r}, not "
@@ -263,15 +264,7 @@ class OraclePolicy:
 
     def _population_plan(self, options: dict[str, Any], priors: str | None) -> OpenLoopPlan:
         """`optimize_openloop`'s plan for this env and objective, with ``options``."""
-        import inspect
-
-        allowed = set(inspect.signature(optimize_openloop).parameters) - {
-            "env_id",
-            "env_kwargs",
-            "objective",
-            "priors",
-            "verbose",
-        }
+        allowed = set(OPENLOOP_SETTINGS) - {"objective", "priors"}  # the oracle's own
         unknown = sorted(set(options) - allowed)
         if unknown:
             raise ValueError(
@@ -314,7 +307,7 @@ class OraclePolicy:
         started = time.perf_counter()
         settings, config = self.settings, self.config
         n, steps = len(plants), config.max_episode_steps
-        dims, choices = _choice_shape(config)
+        dims, choices = choice_shape(config)
         seeds = noise_seeds(n, settings.draws)
         warm = np.broadcast_to(self.plan.actions.reshape(steps, dims), (n, 1, steps, dims))
         probs = concentrated_probs(warm[:, 0], choices, settings.warm_prob)

@@ -92,7 +92,8 @@ def __getattr__(name: str):
 
 def algorithm_config(config: TrainConfig, env_runners: int = 0):
     """RLlib's PPOConfig for ``config``: one learner in this process; ``env_runners`` remote
-    samplers (0: sample in this process, the fastest on one small machine)."""
+    samplers (0: sample in this process, which spares a small machine the remote workers'
+    hand-offs)."""
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec

@@ -38,6 +38,7 @@ import re
 import tempfile
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -102,14 +103,14 @@ def world_kwargs(base: dict[str, Any], source: str) -> dict[str, Any]:
     """``base`` env kwargs with the error fields of world ``source`` (recorded episodes).
 
     A policy trained with the "posterior" reward flies a world without calibration errors
-    (the clean one, where its priors would be none) with the "information" reward instead:
+    (the clean one, where its priors would be none) with the "crlb" reward instead:
     the reward steers no trained or scripted policy and the observation is the same, so its
     actions are too; the estimators' priors are set apart (``priors``)."""
     preset = error_preset("paper" if source == CLEAN else source)
     kwargs = {**base, **preset, "record_episode": True}
     if kwargs.get("reward_mode") == "posterior" and kwargs.get("priors") is None:
-        if EnvConfig.from_kwargs(kwargs, reward_mode="information").calibration_priors() is None:
-            kwargs["reward_mode"] = "information"
+        if EnvConfig.from_kwargs(kwargs, reward_mode="crlb").calibration_priors() is None:
+            kwargs["reward_mode"] = "crlb"
     return EnvConfig.from_kwargs(kwargs).as_kwargs()
 
 
@@ -118,7 +119,7 @@ def clean_base(
 ) -> dict[str, Any]:
     """The env kwargs every policy is flown with, errors off: ``env_kwargs`` if given, else
     the trained policies' (all must agree but for their worlds), else the env's defaults."""
-    from agents.evaluate import _episodes_of
+    from agents.evaluate import episode_config
 
     trained = [(spec, run_env_config(spec)) for spec in specs]
     trained = [(spec, c) for spec, c in trained if c is not None]
@@ -129,7 +130,7 @@ def clean_base(
     else:
         base, origin = ENV_DEFAULTS[env_id].as_kwargs(), "the env given"
     for spec, (trained_id, kwargs) in trained:
-        if trained_id != env_id or _episodes_of(kwargs) != _episodes_of(base):
+        if trained_id != env_id or episode_config(kwargs) != episode_config(base):
             raise ValueError(
                 f"{spec!r} was trained on {trained_id} with other env kwargs (besides the "
                 f"errors) than {origin}; a robustness table flies every policy in the env it "
@@ -167,19 +168,30 @@ def _prepare_specs(
     return prepared
 
 
+@dataclass(frozen=True)
+class JobSettings:
+    """What every job of a robustness run shares.
+
+    Attributes:
+        env_id: the env every policy flies.
+        base: its kwargs, errors off (`clean_base`); each world's errors go over them.
+        seeds: (START, COUNT): env i of every job is reset with seed START + i.
+        estimators: the estimators (`agents.estimators`) every episode is estimated with.
+        priors: the calibrated estimators' priors (a preset name); None: the world's bounds.
+    """
+
+    env_id: str
+    base: dict[str, Any]
+    seeds: tuple[int, int]
+    estimators: tuple[str, ...]
+    priors: str | None = None
+
+
 def _run_world(
-    spec: str,
-    name: str,
-    env_id: str,
-    base: dict[str, Any],
-    source: str,
-    seeds: tuple[int, int],
-    estimators: tuple[str, ...],
-    threads: int | None,
-    priors: str | None = None,
+    spec: str, name: str, source: str, shared: JobSettings, threads: int | None = None
 ) -> tuple[str, str, dict[str, dict[str, np.ndarray]]]:
-    """One policy in one world (a job): every estimator's per-episode scores; the
-    calibrated estimators' priors are ``priors`` (a preset name), else the world's bounds."""
+    """Policy ``spec`` (reported as ``name``) in world ``source`` (a job): every estimator's
+    per-episode scores; ``threads``: the numba and torch threads of this process."""
     from agents.estimators import estimate_episodes
     from agents.rollout import rollout
     from massprops_env.vector_env import SaferVectorEnv
@@ -190,13 +202,16 @@ def _run_world(
 
         numba.set_num_threads(threads)
         torch.set_num_threads(threads)
-    start, count = seeds
-    env = SaferVectorEnv(autoreset_mode="SameStep", num_envs=count, **world_kwargs(base, source))
-    policy = make_policy(spec, env_id, base)
+    start, count = shared.seeds
+    env = SaferVectorEnv(
+        autoreset_mode="SameStep", num_envs=count, **world_kwargs(shared.base, source)
+    )
+    policy = make_policy(spec, shared.env_id, shared.base)
     results = rollout(policy, env, seed=start)
     estimates = estimate_episodes(
-        results.recordings, estimators, priors=priors, world=env.config.error_sources()
-    )
+        results.recordings, shared.estimators, priors=shared.priors,
+        world=env.config.error_sources(),
+    )  # fmt: skip
     scores = {
         est: {key: getattr(e, key) for key in (*JOB_KEYS, *JOB_POSTERIOR_KEYS)}
         for est, e in estimates.items()
@@ -343,24 +358,13 @@ def run_robustness(
             for i, (spec, name) in enumerate(prepared)
             for j, source in enumerate(sources)
         ]
-        scores = _run_jobs(
-            jobs,
-            env_id,
-            base,
-            (seeds, priors),
-            estimators,
-            processes,
-            ray_address,
-            progress,
-            note,
-        )
+        shared = JobSettings(env_id, base, seeds, estimators, priors)
+        scores = _run_jobs(jobs, shared, processes, ray_address, progress, note)
     return summarize(scores, names, sources, estimators, env_id, seeds)
 
 
-def _run_jobs(jobs, env_id, base, episodes, estimators, processes, ray_address, progress, note):
-    """Every job not finished yet, each saved as it finishes; {(name, source): scores}
-    (``episodes``: the seeds and the estimators' priors)."""
-    seeds, priors = episodes
+def _run_jobs(jobs, shared: JobSettings, processes, ray_address, progress, note):
+    """Every job not finished yet, each saved as it finishes; {(name, source): scores}."""
     scores = {}
     for _, name, source, path in jobs:
         if path.exists():
@@ -378,7 +382,7 @@ def _run_jobs(jobs, env_id, base, episodes, estimators, processes, ray_address, 
         scores[(name, source)] = per
         report(len(scores), total, f"{name} in {source}")
 
-    arguments = [(s, n, env_id, base, w, seeds, estimators, 1, priors) for s, n, w, _ in todo]
+    arguments = [(s, n, w, shared, 1) for s, n, w, _ in todo]
     if ray_address is not None and todo:
         import ray
 
@@ -404,9 +408,7 @@ def _run_jobs(jobs, env_id, base, episodes, estimators, processes, ray_address, 
     else:
         for spec, name, source, path in todo:
             job = (spec, name, source, path)
-            finished(
-                job, _run_world(spec, name, env_id, base, source, seeds, estimators, None, priors)
-            )
+            finished(job, _run_world(spec, name, source, shared))
     return scores
 
 

@@ -203,9 +203,7 @@ def train(
     envs draw new streams (`training_env_seeds`). ``progress``: called as
     ``progress(steps, total_timesteps, label)`` after every rollout. ``progress_bar``: SB3's
     own bar instead. ``on_evaluation``: see `make_validation_callback`."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.callbacks import CallbackList
 
     from agents.validation import Validator
 
@@ -213,45 +211,10 @@ def train(
         check_folder_command(resume_dir(resume), "train")
         resume_model(resume)  # a clear error before any work
     set_threads(config)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(config.as_dict(), sort_keys=False))
-    (run_dir / "command.txt").write_text((command or "") + "\n")
-    write_manifest(run_dir, "train", {"config": config.as_dict()})
-    venv = build_training_env(config)
-    vecnormalize = None
-    if config.normalize_observations:
-        if resume is not None and (resume_dir(resume) / "vecnormalize.pkl").exists():
-            venv = VecNormalize.load(str(resume_dir(resume) / "vecnormalize.pkl"), venv)
-        else:
-            venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
-        vecnormalize = venv
+    _start_run_folder(config, run_dir, command)
+    venv, vecnormalize = _training_env(config, resume)
     validator = Validator(config, run_dir)
-    if resume is not None:
-        model = PPO.load(
-            resume_model(resume),
-            env=venv,
-            device="cpu",
-            tensorboard_log=portable_path(run_dir / "tb"),
-        )
-        done_before = model.num_timesteps
-        remaining = config.total_timesteps - done_before
-        if remaining <= 0:
-            raise ValueError(
-                f"--resume: the model has trained {model.num_timesteps} steps already; "
-                f"raise --total-timesteps above that to continue"
-            )
-        _carry_over_validation(validator, resume_dir(resume), run_dir, done_before)
-    else:
-        model = PPO(
-            "MlpPolicy",
-            venv,
-            seed=config.seed,
-            device="cpu",
-            verbose=0,
-            tensorboard_log=portable_path(run_dir / "tb"),
-            **config.ppo.sb3_kwargs(),
-        )
-        done_before, remaining = 0, config.total_timesteps
+    model, done_before, remaining = _model(config, venv, run_dir, resume, validator)
     env_seeds = seed_training_env(venv, config, resumed_at=done_before)  # PPO seeded s + i
     reporter = None
     if progress is not None:
@@ -265,17 +228,7 @@ def train(
 
     validation = make_validation_callback(config, run_dir, vecnormalize, evaluated, validator)
     callbacks = [validation] if reporter is None else [validation, reporter]
-    if config.time_limit_minutes > 0:
-        callbacks.append(make_time_limit_callback(60.0 * config.time_limit_minutes))
-    if config.checkpoint_freq > 0:
-        callbacks.append(
-            CheckpointCallback(
-                save_freq=max(config.checkpoint_freq // config.n_envs, 1),
-                save_path=str(run_dir / "checkpoints"),
-                name_prefix="ppo",
-                save_vecnormalize=config.normalize_observations,
-            )
-        )
+    callbacks += _stopping_and_checkpoint_callbacks(config, run_dir)
     start = time.perf_counter()
     model.learn(
         total_timesteps=remaining,
@@ -303,6 +256,81 @@ def train(
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     venv.close()
     return {**summary, "final_model": str(run_dir / "final_model.zip")}
+
+
+def _start_run_folder(config: TrainConfig, run_dir: Path, command: str | None) -> None:
+    """The run folder with the config, the command line and the manifest, before training."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(config.as_dict(), sort_keys=False))
+    (run_dir / "command.txt").write_text((command or "") + "\n")
+    write_manifest(run_dir, "train", {"config": config.as_dict()})
+
+
+def _training_env(config: TrainConfig, resume: Path | None):
+    """The training envs and their VecNormalize (None unless observations are normalized;
+    a resumed run's statistics carry over)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = build_training_env(config)
+    if not config.normalize_observations:
+        return venv, None
+    if resume is not None and (resume_dir(resume) / "vecnormalize.pkl").exists():
+        venv = VecNormalize.load(str(resume_dir(resume) / "vecnormalize.pkl"), venv)
+    else:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=False)
+    return venv, venv
+
+
+def _model(config: TrainConfig, venv, run_dir: Path, resume: Path | None, validator):
+    """A new PPO model, or the resumed one with its run's validations carried over; with the
+    steps done before this run and the steps left."""
+    from stable_baselines3 import PPO
+
+    if resume is None:
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            seed=config.seed,
+            device="cpu",
+            verbose=0,
+            tensorboard_log=portable_path(run_dir / "tb"),
+            **config.ppo.sb3_kwargs(),
+        )
+        return model, 0, config.total_timesteps
+    model = PPO.load(
+        resume_model(resume),
+        env=venv,
+        device="cpu",
+        tensorboard_log=portable_path(run_dir / "tb"),
+    )
+    done_before = model.num_timesteps
+    remaining = config.total_timesteps - done_before
+    if remaining <= 0:
+        raise ValueError(
+            f"--resume: the model has trained {model.num_timesteps} steps already; "
+            f"raise --total-timesteps above that to continue"
+        )
+    _carry_over_validation(validator, resume_dir(resume), run_dir, done_before)
+    return model, done_before, remaining
+
+
+def _stopping_and_checkpoint_callbacks(config: TrainConfig, run_dir: Path) -> list:
+    """The time limit's and the checkpoints' callbacks, where the config asks for them."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    callbacks = []
+    if config.time_limit_minutes > 0:
+        callbacks.append(make_time_limit_callback(60.0 * config.time_limit_minutes))
+    if config.checkpoint_freq > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(config.checkpoint_freq // config.n_envs, 1),
+                save_path=str(run_dir / "checkpoints"),
+                name_prefix="ppo",
+                save_vecnormalize=config.normalize_observations,
+            )
+        )
+    return callbacks
 
 
 def _carry_over_validation(validator, source: Path, run_dir: Path, timesteps: int) -> None:

@@ -37,7 +37,7 @@ class Validator:
     """Runs a deterministic policy on the validation plants (seeds eval.seed ...) and
     scores it: the median of log10 eps (eps_I; in the full env the mean of log10 eps_I and
     log10 eps_R), the quantity the evaluation reports, not the mean return; with the
-    "information" reward, of log10 of the Cramér–Rao bound (crlb_I, crlb_R) instead; with
+    "crlb" reward, of log10 of the Cramér–Rao bound (crlb_I, crlb_R) instead; with
     the "posterior" reward, the mean of log10 of the posterior bounds (posterior_I,
     posterior_shape, and posterior_R in the full env), what that reward pays. A
     rate-limit violation counts as a 100 % error. Every evaluation is appended to
@@ -51,7 +51,7 @@ class Validator:
         self.env = SaferVectorEnv(
             num_envs=config.eval.n_episodes, **config.env_kwargs, autoreset_mode="SameStep"
         )
-        self.reward_mode = config.env_kwargs.get("reward_mode")
+        self.reward_mode = self.env.config.reward_mode
         self.best = np.inf
         self.history: dict[str, list] = {key: [] for key in HISTORY_KEYS}
         self.rate_violations = 0  # in the last evaluation
@@ -66,7 +66,7 @@ class Validator:
         if self.reward_mode == "posterior":  # what the run learns: the posterior bound
             bounds = [results.posterior_I, results.posterior_shape, results.posterior_R]
             scored = np.mean([mean_log(b, None) for b in bounds if b is not None], axis=0)
-        elif self.reward_mode == "information":  # the Cramér–Rao bound
+        elif self.reward_mode == "crlb":  # the Cramér–Rao bound
             scored = mean_log(results.crlb_I, results.crlb_R)
         else:
             scored = mean_log(results.eps_I, results.eps_R)

@@ -14,21 +14,14 @@ from agents.estimators import (
     parse_estimators,
 )
 from agents.estimators import summarize as estimator_summary
+from agents.evaluate import ESTIMATOR_KEYS as ESTIMATOR_TABLE_KEYS
 from agents.evaluate import evaluate_policies, summarize
 from massprops.commands.evaluate import main
 from massprops_env.config import ENV_DEFAULTS, FULL_ENV_ID, INERTIA_ENV_ID
 
 INERTIA = ENV_DEFAULTS[INERTIA_ENV_ID].as_kwargs()
-ESTIMATOR_KEYS = {
-    "eps_I_median",
-    "eps_I_rms",
-    "eps_I_p90",
-    "eps_R_median",
-    "eps_R_rms",
-    "eps_I_over_crlb_rms",
-    "eps_R_over_crlb_rms",
-    "converged_fraction",
-}
+ESTIMATOR_KEYS = set(ESTIMATOR_TABLE_KEYS)
+"""What every estimator's summary holds: the columns the evaluation's table writes."""
 
 
 @pytest.fixture(scope="module")
@@ -188,14 +181,29 @@ def _flight_cases():
     }
 
 
+def _host_has_avx512() -> bool:
+    import llvmlite.binding as llvm
+
+    return bool(llvm.get_host_cpu_features().get("avx512f"))
+
+
+VERSION_0_1_RTOL = 1e-5
+"""How far a host whose compiled code rounds otherwise may sit from version 0.1's numbers:
+the recordings then differ in their last bits, and the iterative ML fits carry that to
+about 1e-6 relative in the errors of their estimates."""
+
+
 @pytest.mark.parametrize("case", ["triple_flight", "thrusting_flight_full", "single_clean"])
 def test_the_estimators_give_the_numbers_of_version_0_1(case):
     """Every estimator that does not calibrate (no priors) on flight-world and clean data: the
-    same eps, shape, I^-1 m errors and convergence, to the last bit, as version 0.1's code
-    gave them, before the calibration parameters and the kernels' named state existed
-    (tests/data/estimators_v0_1.json, computed by that code)."""
+    same eps, shape, I^-1 m errors and convergence as version 0.1's code gave them, before
+    the calibration parameters and the kernels' named state existed
+    (tests/data/estimators_v0_1.json, computed by that code on a host with AVX-512). numba
+    compiles for the host CPU, so the comparison is to the last bit on such a host and to
+    `VERSION_0_1_RTOL` on others (convergence flags exactly on every host)."""
     reference = json.loads(VERSION_0_1.read_text())[case]
     out = estimate_episodes(_flight_cases()[case](), tuple(reference))
+    exact = _host_has_avx512()
     for name, fields in reference.items():
         for field, expected in fields.items():
             value = getattr(out[name], field)
@@ -203,8 +211,13 @@ def test_the_estimators_give_the_numbers_of_version_0_1(case):
                 assert value is None, (name, field)
                 continue
             value = np.asarray(value)
-            got = value.tolist() if value.dtype == bool else [float(x).hex() for x in value]
-            assert got == expected, (name, field)
+            if value.dtype == bool:
+                assert value.tolist() == expected, (name, field)
+            elif exact:
+                assert [float(x).hex() for x in value] == expected, (name, field)
+            else:
+                want = [float.fromhex(x) for x in expected]
+                np.testing.assert_allclose(value, want, rtol=VERSION_0_1_RTOL, err_msg=name)
 
 
 # ------------------------------------------------- map, with the world's priors or any

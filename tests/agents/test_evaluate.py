@@ -87,28 +87,7 @@ def test_progress_is_reported_per_policy_in_every_mode():
     assert list(parallel) == list(results)  # in the order asked, whatever order they finish
 
 
-# ---------------------------------------------------------------- plants and the rate shield
-
-EXAMPLE_PLANTS = "configs/plants/example.yaml"
-
-
-def test_a_plant_file_gives_env_i_its_plant_i_mod_k():
-    from agents.rollout import CoastPolicy, evaluation_plants, rollout
-    from massprops_env.plant_files import load_plants
-    from massprops_env.vector_env import SaferVectorEnv
-
-    plants = load_plants(EXAMPLE_PLANTS)
-    env = SaferVectorEnv(
-        num_envs=7, plant=EXAMPLE_PLANTS, record_episode=True, autoreset_mode="SameStep"
-    )
-    for i, plant in enumerate(evaluation_plants(env)):
-        np.testing.assert_array_equal(plant.inertia, plants[i % 3].inertia)
-    results = rollout(CoastPolicy(), env, seed=100000)
-    for i, recording in enumerate(results.recordings):
-        np.testing.assert_array_equal(recording.inertia, plants[i % 3].inertia)
-        np.testing.assert_array_equal(recording.com, plants[i % 3].com)
-    assert evaluation_plants(SaferVectorEnv(num_envs=2)) is None  # drawn from the seeds
-    assert results.shielded_actions is None
+# ---------------------------------------------------------------- the rate shield
 
 
 def test_the_shield_holds_every_policy_to_the_limit_and_the_tables_count_it():
@@ -141,13 +120,13 @@ def test_the_shield_holds_every_policy_to_the_limit_and_the_tables_count_it():
 
 
 def test_a_policy_may_fly_other_plants_than_it_was_trained_on():
-    from agents.evaluate import _episodes_of
+    from agents.evaluate import episode_config
 
     trained = {**INERTIA, "plant": "/nowhere/measured_crew.yaml", "rate_shield": True}
     flown = {**INERTIA, "plant": "population", "population_spread": 1.5}
-    assert _episodes_of(trained) == _episodes_of(flown) == _episodes_of(INERTIA)
+    assert episode_config(trained) == episode_config(flown) == episode_config(INERTIA)
     # What the policy observes does matter.
-    assert _episodes_of({**INERTIA, "observe_estimator": True}) != _episodes_of(INERTIA)
+    assert episode_config({**INERTIA, "observe_estimator": True}) != episode_config(INERTIA)
 
 
 def test_evaluation_knows_every_baseline_by_name():

@@ -169,11 +169,11 @@ def test_an_interrupted_run_resumes_without_redoing_finished_jobs(tmp_path, monk
     whole = run_robustness(*ARGS, out_dir=tmp_path / "whole")
     real, calls = robustness._run_world, []
 
-    def crashing_on_the_third_job(spec, name, env_id, base, source, *rest):
+    def crashing_on_the_third_job(spec, name, source, *rest):
         calls.append((name, source))
         if len(calls) == 3:
             raise RuntimeError("the machine went down")
-        return real(spec, name, env_id, base, source, *rest)
+        return real(spec, name, source, *rest)
 
     monkeypatch.setattr(robustness, "_run_world", crashing_on_the_third_job)
     folder = tmp_path / "interrupted"
@@ -231,7 +231,7 @@ def test_a_posterior_trained_policy_flies_the_clean_world_with_the_same_observat
 
     base = {**error_preset("flight"), "reward_mode": "posterior", "observe_estimator": True}
     clean, flight = world_kwargs(base, "clean"), world_kwargs(base, "flight")
-    assert clean["reward_mode"] == "information" and flight["reward_mode"] == "posterior"
+    assert clean["reward_mode"] == "crlb" and flight["reward_mode"] == "posterior"
     # explicit priors keep the posterior reward in any world
     kept = world_kwargs({**base, "priors": "flight"}, "clean")
     assert kept["reward_mode"] == "posterior"
@@ -246,7 +246,7 @@ def test_the_reward_mode_leaves_the_observation_alone():
     kwargs = world_kwargs(base, "flight")
     envs = [
         SaferVectorEnv(num_envs=2, **{**kwargs, "reward_mode": mode})
-        for mode in ("posterior", "information")
+        for mode in ("posterior", "crlb")
     ]
     observations = [env.reset(seed=3)[0] for env in envs]
     actions = np.random.default_rng(0).integers(0, envs[0].single_action_space.n, (8, 2))

@@ -1,4 +1,5 @@
-"""Training: a tiny run end to end, determinism, save/load/resume, env seeding, config errors."""
+"""Training: a tiny run end to end, determinism, save/load/resume, env seeding (the training
+config itself: tests/agents/test_config.py)."""
 
 import dataclasses
 import json
@@ -9,7 +10,7 @@ import pytest
 import yaml
 from stable_baselines3 import PPO
 
-from agents.config import CONFIG_DIR, PPOParams, load_train_config
+from agents.config import load_train_config
 from agents.train import (
     TRAINING_SEED_OFFSET,
     build_training_env,
@@ -106,37 +107,6 @@ def test_saved_model_loads_and_acts(tiny_run):
     assert 0 <= int(action) < 13
 
 
-def test_unknown_config_keys_and_values_are_named(tmp_path):
-    path = tmp_path / "bad.yaml"
-    path.write_text("env_id: MassProps/SaferInertia-v0\nppo:\n  learning_rat: 0.1\n")
-    with pytest.raises(ValueError, match="unknown key in ppo 'learning_rat'"):
-        load_train_config(path)
-    path.write_text("ppo:\n  gamma: 1.5\n")
-    with pytest.raises(ValueError, match=r"gamma=1\.5"):
-        load_train_config(path)
-    path.write_text("n_envs: two\n")
-    with pytest.raises(ValueError, match="n_envs='two'"):
-        load_train_config(path)
-    with pytest.raises(ValueError, match="net_arch"):
-        PPOParams(net_arch=[64, 0])
-
-
-def test_linear_learning_rate_schedule():
-    kwargs = PPOParams(learning_rate=1e-3, learning_rate_schedule="linear").sb3_kwargs()
-    schedule = kwargs["learning_rate"]
-    assert schedule(1.0) == 1e-3 and schedule(0.25) == pytest.approx(2.5e-4)
-    assert PPOParams().sb3_kwargs()["learning_rate"] == 3e-4
-    with pytest.raises(ValueError, match="learning_rate_schedule='cosine'"):
-        PPOParams(learning_rate_schedule="cosine")
-
-
-def test_kl_early_stopping_reaches_ppo_only_when_asked_for():
-    assert PPOParams().sb3_kwargs()["target_kl"] is None
-    assert PPOParams(target_kl=0.02).sb3_kwargs()["target_kl"] == 0.02
-    with pytest.raises(ValueError, match=r"target_kl=-0\.1: must be >= 0"):
-        PPOParams(target_kl=-0.1)
-
-
 def test_observation_normalization_is_saved_and_used_by_evaluation(tmp_path):
     from agents.evaluate import make_policy
 
@@ -161,14 +131,6 @@ def test_a_time_limit_ends_training_early_and_finishes_the_run(tmp_path):
     assert (tmp_path / "run" / "final_model.zip").exists()
     with pytest.raises(ValueError, match="time_limit_minutes=-1"):
         load_train_config(None, {"time_limit_minutes": -1})
-
-
-@pytest.mark.parametrize(
-    "path", sorted((CONFIG_DIR / "train").glob("*.yaml")), ids=lambda p: p.stem
-)
-def test_every_shipped_training_config_loads(path):
-    config = load_train_config(path)
-    assert config.total_timesteps >= 1_000_000 and config.torch_threads == 1
 
 
 # ------------------------------------------------------------------------------ env seeding
@@ -214,15 +176,6 @@ def test_the_training_envs_are_reset_with_the_run_seeds(env_seeding):
     venv.close()
 
 
-def test_env_seeding_is_validated_and_frozen_in_the_run_config():
-    with pytest.raises(ValueError, match="env_seeding='spaced'"):
-        load_train_config(None, {"env_seeding": "spaced"})
-    assert load_train_config().env_seeding == "sequence"
-    assert load_train_config(None, {"env_seeding": "consecutive"}).as_dict()["env_seeding"] == (
-        "consecutive"
-    )
-
-
 @pytest.mark.parametrize(
     "path",
     sorted(Path(__file__).resolve().parents[2].glob("results/*/config.yaml")),
@@ -238,24 +191,3 @@ def test_committed_runs_say_how_their_env_seeds_were_drawn(path):
         summary = json.loads(summary_path.read_text())
         expected = training_env_seeds(config["seed"], config["n_envs"], "sequence")
         assert summary["training_env_seeds"] == expected
-
-
-def test_the_validation_of_a_posterior_run_scores_its_posterior_bound(tmp_path):
-    """A "posterior" run keeps the model whose validation plants have the lowest median of
-    the mean log10 posterior bound (what the reward pays), and the history records it."""
-    from agents.rollout import ScriptedPolicy
-    from agents.validation import Validator
-
-    config = load_train_config("configs/train/flight_information.yaml")
-    config = dataclasses.replace(config, eval=dataclasses.replace(config.eval, n_episodes=4))
-    validator = Validator(config, tmp_path)
-    record, improved = validator.evaluate(ScriptedPolicy("triple"), timesteps=0)
-    from agents.rollout import rollout
-
-    results = rollout(ScriptedPolicy("triple"), validator.env, seed=config.eval.seed)
-    expected = 0.5 * (np.log10(results.posterior_I) + np.log10(results.posterior_shape))
-    assert improved and record["score"] == pytest.approx(float(np.median(expected)), rel=1e-12)
-    assert record["posterior_I_median"] == pytest.approx(float(np.median(results.posterior_I)))
-    assert 0.8 < record["posterior_I_median"] < 2.0  # near the thrust prior, not the clean bound
-    history = np.load(tmp_path / "evaluations.npz")
-    assert history["posterior_shape_median"][0] == record["posterior_shape_median"]
