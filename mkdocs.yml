@@ -17,6 +17,9 @@ validation:
 
 theme:
   name: material
+  # the math (KaTeX, below) and every other asset come from the site itself: no fonts or
+  # scripts from elsewhere, so the pages render offline
+  font: false
   features:
     - content.code.copy
     - navigation.sections
@@ -31,6 +34,8 @@ hooks:
   - docs/hooks/results_figures.py
   - docs/hooks/cli_help.py
   - docs/hooks/api_modules.py
+  # a list may follow a paragraph line without a blank line between, as docstrings write it
+  - docs/hooks/markdown_lists.py
 
 markdown_extensions:
   - admonition
@@ -39,11 +44,22 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.highlight
+  # $...$ inline and $$...$$ displayed, left for KaTeX (javascripts/katex-init.js renders them)
+  - pymdownx.arithmatex:
+      generic: true
   - pymdownx.superfences
   # committed tables (results/*/evaluation/*.md) included as they are; a missing file fails
   - pymdownx.snippets:
       base_path: [.]
       check_paths: true
+
+extra_javascript:
+  - javascripts/katex/katex.min.js
+  - javascripts/katex-init.js
+
+extra_css:
+  - javascripts/katex/katex.min.css
+  - stylesheets/extra.css
 
 plugins:
   - search
@@ -65,7 +81,12 @@ plugins:
             filters: ["!^_"]
             show_if_no_docstring: false
             separate_signature: true
-            line_length: 88
+            line_length: 76
+            show_signature_annotations: true
+            # a module's long constants (tables, tuples of names) stay in the source
+            show_attribute_values: false
+            docstring_section_style: list
+            merge_init_into_class: true
 
 nav:
   - Home: index.md

@@ -32,10 +32,9 @@ def settle_threads() -> None:
     OpenBLAS runs the estimators' small QR and solves on one thread (OPENBLAS_NUM_THREADS=1).
 
     Spinning workers starve whatever runs next on a small machine (PPO's update between env
-    steps, a second process); a multi-threaded BLAS call on a 7x7 or 300x7 matrix costs far
-    more in thread hand-offs than it saves (measured: a 60 s episode's LSE QR took up to 27 ms
-    with a busy second core, 0.3 ms on one thread). The libraries leave the environment alone,
-    and a value already set wins.
+    steps, a second process); a multi-threaded BLAS call on a 7x7 or 300x7 matrix costs more
+    in thread hand-offs than it saves. The libraries leave the environment alone, and a value
+    already set wins.
     """
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

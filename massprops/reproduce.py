@@ -34,11 +34,13 @@ from massprops_env.core.estimation.lse import (
     EstimatorBatch,
     EstimatorSpec,
     estimate_batch,
-    relative_error,
     solve_sqrt_information,
 )
+from massprops_env.core.estimation.metrics import relative_error
 from massprops_env.core.estimation.ml import estimate as ml_estimate
-from massprops_env.core.information.bounds import GyroData, OutputErrorModel, cramer_rao, posterior
+from massprops_env.core.information.data import GyroData, OutputErrorModel
+from massprops_env.core.information.fisher import cramer_rao
+from massprops_env.core.information.posterior import posterior
 from massprops_env.core.physics.dynamics import kinetic_energy
 from massprops_env.core.physics.maneuvers import MANEUVERS
 from massprops_env.core.physics.params import PARAMETER_NAMES, MassProperties
@@ -282,8 +284,8 @@ def flight_priors() -> dict[str, Priors]:
     flight = Priors.from_sources(EnvConfig(**error_preset("flight")).error_sources())
     return {
         "flight": flight,
-        "gyro perfect": dataclasses.replace(flight, gyro_scale=0.0, gyro_misalignment=0.0),
-        "jets perfect": dataclasses.replace(flight, thrust_scale=0.0, jet_misalignment=0.0),
+        "gyro perfect": dataclasses.replace(flight, gyro_scale_error=0.0, gyro_misalignment=0.0),
+        "jets perfect": dataclasses.replace(flight, thrust_error=0.0, jet_misalignment=0.0),
     }
 
 

@@ -11,7 +11,7 @@ from gymnasium.envs.registration import register, registry
 
 from massprops_env.config import ENV_DEFAULTS, FULL_ENV_ID, INERTIA_ENV_ID
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 __all__ = ["ENV_DEFAULTS", "FULL_ENV_ID", "INERTIA_ENV_ID", "__version__"]
 
 for _env_id, _config in ENV_DEFAULTS.items():

@@ -17,12 +17,12 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from massprops_env.core.engine.reward import REWARD_MODES
+from massprops_env.core.engine.objective import objective_name
 from massprops_env.core.physics.jet_select import ACTION_MODES
 from massprops_env.core.world.plants import PLANT_CHOICES
 
 if TYPE_CHECKING:
-    from massprops_env.core.engine.episodes import EpisodeParams
+    from massprops_env.core.engine.params import EpisodeParams
     from massprops_env.core.world.calibration import Priors
     from massprops_env.core.world.errors import ErrorSources
 
@@ -143,11 +143,13 @@ class EnvConfig:
             guarantee); a masked command is flown as a coast (``info["shielded"]``).
         estimator: "lse" (the paper's) or "bias_compensated".
         observe_estimator: add log10 cond, the normalized estimate and its SDs to the observation.
-        reward_mode: "lse" (the onboard estimator's progress), "information" (the decrease of
-            log10 of the Cramér–Rao bound of the data so far on the true plant) or
-            "posterior" (the decrease of log10 of its posterior bound under ``priors``).
+        reward_mode: the objective the reward follows (`massprops_env.core.engine.objective`):
+            "lse" (the onboard estimator's progress), "crlb" (the decrease of log10 of the
+            Cramér–Rao bound of the data so far on the true plant) or "posterior" (the
+            decrease of log10 of its posterior bound under ``priors``). "information", the
+            earlier name of "crlb", is accepted with a DeprecationWarning.
         track_information: report the Cramér–Rao bounds (``info["crlb_I"]``, ``"crlb_R"``)
-            every step (always on with the "information" and "posterior" rewards); with
+            every step (always on with the "crlb" and "posterior" rewards); with
             priors in play also the posterior bounds (``info["posterior_I"]``, ...).
         priors: what the flight computer assumes about the calibration (its priors, Gaussian
             with the SDs of `massprops_env.core.world.calibration.Priors.from_sources`): None (the
@@ -248,11 +250,8 @@ class EnvConfig:
             from massprops_env.core.world.plants import crew_population
 
             crew_population(self.population_spread)  # a valid population, or a ValueError
-        for name, choices in (
-            ("action_mode", ACTION_MODES),
-            ("estimator", ESTIMATORS),
-            ("reward_mode", REWARD_MODES),
-        ):
+        object.__setattr__(self, "reward_mode", objective_name(self.reward_mode, "reward_mode"))
+        for name, choices in (("action_mode", ACTION_MODES), ("estimator", ESTIMATORS)):
             _require(
                 getattr(self, name) in choices,
                 name,
@@ -353,14 +352,14 @@ class EnvConfig:
             gyro_misalignment=math.radians(self.gyro_misalignment_deg),
             gyro_quantization=math.radians(self.gyro_quantization_deg_s),
             gravity_gradient_torque=self.gravity_gradient_torque_nm,
-            aerodynamic_torque=self.aero_torque_nm,
-            solar_pressure_torque=self.solar_torque_nm,
+            aero_torque=self.aero_torque_nm,
+            solar_torque=self.solar_torque_nm,
         )
 
     @property
     def information_tracked(self) -> bool:
         """The Fisher information is tracked (asked for, or needed by the reward)."""
-        return self.track_information or self.reward_mode in ("information", "posterior")
+        return self.track_information or self.reward_mode in ("crlb", "posterior")
 
     def calibration_priors(self) -> Priors | None:
         """The core's `calibration.Priors` of ``priors`` (module docstring), or None when no
@@ -381,7 +380,7 @@ class EnvConfig:
 
         Imports the numerical core, which ``import massprops_env`` does not load.
         """
-        from massprops_env.core.engine.episodes import EpisodeParams
+        from massprops_env.core.engine.params import EpisodeParams
         from massprops_env.core.engine.reward import RewardParams
         from massprops_env.core.estimation.lse import EstimatorSpec
         from massprops_env.core.physics.params import GyroParams
@@ -411,14 +410,14 @@ class EnvConfig:
             rate_shield=self.rate_shield,
             action_mode=self.action_mode,
             decision_interval=self.decision_interval,
-            duration=self.episode_duration,
+            episode_duration=self.episode_duration,
             jet_budget=self.jet_budget,
             rate_limit=math.radians(self.rate_limit_deg_s),
             n_substeps=self.n_substeps,
             observe_estimator=self.observe_estimator,
-            information=self.information_tracked,
+            track_information=self.information_tracked,
             priors=self.calibration_priors(),
-            record=self.record_episode,
+            record_episode=self.record_episode,
             reward=RewardParams(
                 mode=self.reward_mode,
                 cond_weight=self.cond_weight,

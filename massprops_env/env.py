@@ -2,27 +2,28 @@
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from massprops_env.config import EnvConfig, check_keys
-from massprops_env.core.engine.episodes import (
-    EpisodeBatch,
-    EpisodeParams,
-    observation_bounds,
-    observation_names,
-)
+from massprops_env.core.engine.batch import EpisodeBatch
+from massprops_env.core.engine.observation import observation_bounds, observation_names
+from massprops_env.core.engine.params import EpisodeParams
 from massprops_env.core.physics.params import MassProperties
 from massprops_env.core.physics.safer import COMMAND_NAMES
 from massprops_env.core.world.plants import PLANT_CHOICES
 
+if TYPE_CHECKING:
+    from massprops_env.render import EpisodeRenderer
+
 RESET_OPTIONS = {"plant"}
 
 
-def check_plant_option(plant, num_envs: int | None = None) -> list:
+def check_plant_option(plant: object, num_envs: int | None = None) -> list[Any]:
     """The reset option ``plant`` as one plant choice per env (a list of ``num_envs``, or of
     one for the single env): None (the configured plants), a name of `PLANT_CHOICES` or a
     `MassProperties` for every env, or (vector env only, ``num_envs`` given) a sequence of
@@ -51,10 +52,12 @@ def check_plant_option(plant, num_envs: int | None = None) -> list:
     )
 
 
-def make_spaces(params: EpisodeParams) -> tuple[spaces.Space, spaces.Box]:
+def make_spaces(
+    params: EpisodeParams,
+) -> tuple[spaces.Discrete | spaces.MultiDiscrete, spaces.Box]:
     """(action space, observation space) of an env running episodes ``params``."""
     if params.action_mode == "discrete":
-        action_space: spaces.Space = spaces.Discrete(len(COMMAND_NAMES))
+        action_space: spaces.Discrete | spaces.MultiDiscrete = spaces.Discrete(len(COMMAND_NAMES))
     else:
         action_space = spaces.MultiDiscrete([3] * 6)
     low, high = observation_bounds(params)
@@ -62,7 +65,7 @@ def make_spaces(params: EpisodeParams) -> tuple[spaces.Space, spaces.Box]:
 
 
 class SaferEnv(gym.Env):
-    """Excite SAFER with jet firings so that its onboard estimator learns its mass properties.
+    r"""Excite SAFER with jet firings so that its onboard estimator learns its mass properties.
 
     ## Description
     An astronaut flying NASA's SAFER jetpack changes its mass properties (size, posture,
@@ -121,41 +124,58 @@ class SaferEnv(gym.Env):
     | 6 | elapsed fraction of the episode | [0, 1] |
     | 7 | propellant left / budget | [0, 1] |
 
-    With ``observe_estimator=True`` the estimator's state follows: log10 cond(Phi) /
-    ``log10_cond_cap`` in [0, 1], then the current estimate and its SDs, each parameter
-    divided by the nominal (Table 2) norm of its group (inertia entries by |I_nominal|,
-    c.m. by |R_nominal|), clipped to [-5, 5] and [0, 5]. Parameters are
+    With ``observe_estimator=True`` the estimator's state follows:
+    $\log_{10} \operatorname{cond}(\Phi)$ / ``log10_cond_cap`` in [0, 1], then the current
+    estimate and its SDs, each parameter divided by the nominal (Table 2) norm of its group
+    (inertia entries by $|I_\text{nominal}|$, c.m. by $|R_\text{nominal}|$), clipped to
+    [-5, 5] and [0, 5]. Parameters are
     [I11 I22 I33 I12 I13 I23] (+ [Rx Ry Rz] in the full env), the inertia matrix's entries.
 
     ## Rewards
-    Two modes (``reward_mode``), both with e_t clipped to [``error_floor_percent``,
+    Three modes (``reward_mode``), each with $e_t$ clipped to [``error_floor_percent``,
     ``error_cap_percent``] (percent; in the full env the mean of the inertia and c.m. terms)
     and at its cap while the data cannot determine every parameter:
 
-    - ``"lse"`` (default): the onboard estimator's progress. With c_t = log10 cond(Phi) capped
-      at ``log10_cond_cap`` and e_t = log10 eps(theta_hat),
+    - ``"lse"`` (default): the onboard estimator's progress. With
+      $c_t = \log_{10} \operatorname{cond}(\Phi)$ capped at ``log10_cond_cap`` and
+      $e_t = \log_{10} \varepsilon(\hat\theta)$,
 
-          r_t = cond_weight (c_{t-1} - c_t) + error_weight (e_{t-1} - e_t)
-                - propellant_cost * jet-seconds fired - rate_limit_penalty * [limit exceeded]
+        $$
+        \begin{aligned}
+        r_t ={} & \texttt{cond\_weight}\,(c_{t-1} - c_t)
+            + \texttt{error\_weight}\,(e_{t-1} - e_t) \\
+          & - \texttt{propellant\_cost} \cdot \text{jet-seconds fired} \\
+          & - \texttt{rate\_limit\_penalty} \cdot [\text{limit exceeded}],
+        \end{aligned}
+        $$
 
-      so an episode's return is cond_weight (cap - c_T) + error_weight (log10 cap - e_T)
-      minus the costs: a function of the final cond and the final error. eps is the relative
-      error |theta - theta_hat| / |theta| against this episode's true plant.
-    - ``"information"``: what the data could tell any estimator. With e_t = log10 of the
-      Cramér–Rao bound of the data so far on the true plant (``crlb_I``, and ``crlb_R``),
+        so an episode's return is
+        $\texttt{cond\_weight}\,(\text{cap} - c_T)
+        + \texttt{error\_weight}\,(\log_{10} \text{cap} - e_T)$ minus the costs: a function
+        of the final cond and the final error. $\varepsilon$ is the relative error
+        $|\theta - \hat\theta| / |\theta|$ against this episode's true plant.
+    - ``"crlb"`` (earlier "information"): what the data could tell any estimator. With $e_t$ the
+      $\log_{10}$ of the Cramér–Rao bound of the data so far on the true plant (``crlb_I``,
+      and ``crlb_R``),
 
-          r_t = error_weight (e_{t-1} - e_t) - propellant_cost * jet-seconds fired
-                - rate_limit_penalty * [limit exceeded]
+        $$
+        \begin{aligned}
+        r_t ={} & \texttt{error\_weight}\,(e_{t-1} - e_t)
+            - \texttt{propellant\_cost} \cdot \text{jet-seconds fired} \\
+          & - \texttt{rate\_limit\_penalty} \cdot [\text{limit exceeded}]
+        \end{aligned}
+        $$
 
-      (``cond_weight`` is not used), so the return is error_weight (log10 cap - e_T) minus the
-      costs: a function of the final bound. A maneuver that scores well here is one on which
-      an efficient estimator (the output-error ML of `massprops_env.core.estimation.ml`) does well.
-    - ``"posterior"``: the same with e_t the mean of log10 ``posterior_I``,
-      ``posterior_shape`` (and ``posterior_R`` in the full env), each clipped to
-      [log10 ``error_floor_percent``, log10 ``error_cap_percent``]: the posterior (Van Trees)
-      bound of the data so far under the calibration priors ``priors``, the limit of any
-      estimator when the jets and the gyro are uncertain. Needs priors in play (a ValueError
-      otherwise).
+        (``cond_weight`` is not used), so the return is
+        $\texttt{error\_weight}\,(\log_{10} \text{cap} - e_T)$ minus the costs: a function of
+        the final bound. A maneuver that scores well here is one on which an efficient
+        estimator (the output-error ML of `massprops_env.core.estimation.ml`) does well.
+    - ``"posterior"``: the same with $e_t$ the mean of $\log_{10}$ ``posterior_I``,
+      ``posterior_shape`` (and ``posterior_R`` in the full env), each clipped to the
+      interval [$\log_{10}$ ``error_floor_percent``, $\log_{10}$ ``error_cap_percent``]: the
+      posterior (Van Trees) bound of the data so far under the calibration priors ``priors``,
+      the limit of any estimator when the jets and the gyro are uncertain. Needs priors in
+      play (a ValueError otherwise).
 
     ## Starting State
     At rest, with a new true plant, by ``plant``:
@@ -168,7 +188,7 @@ class SaferEnv(gym.Env):
     - ``"population"``: a crew member of the crew population
       (`massprops_env.core.world.population`, where every assumption and its source is stated):
       SAFER on a suited astronaut of stature U(1.575, 1.905) m and body-mass index U(18.5,
-      29) kg/m^2, legs and each arm at any flexion of their ranges, carrying an item of 1-20
+      29) kg/m², legs and each arm at any flexion of their ranges, carrying an item of 1-20
       kg in front of the chest with probability 0.5. Its principal moments span 0.70-2.04x,
       0.64-1.60x and 0.69-1.64x Table 2's, its c.m. lies up to 14 cm from Table 2's, and its
       nominal member is Table 2. ``population_spread`` scales every range about the
@@ -195,23 +215,28 @@ class SaferEnv(gym.Env):
     (`massprops_env.core.engine.shield.multidiscrete_shield_mask`): every action built from allowed
     choices is safe, and an action with a masked choice is flown as a coast.
 
-    The guarantee: let lambda bound every configured plant's smallest principal moment from
-    below (certified over the whole population, `CrewPopulation.lambda_min`), |m|_max bound
-    a command's moment about any of their c.m. with any jet error of the world, tau_max be
-    the sum of the world's disturbance torques, dt the decision interval and t_end the
-    episode's end. A command is allowed at t_k if and only if
+    The guarantee: let $\lambda$ bound every configured plant's smallest principal moment from
+    below (certified over the whole population, `CrewPopulation.lambda_min`), $|m|_{\max}$
+    bound a command's moment about any of their c.m. with any jet error of the world,
+    $\tau_{\max}$ be the sum of the world's disturbance torques, $\Delta t$ the decision
+    interval, $t_\text{end}$ the episode's end and $\omega_{\max}$ the rate limit. A command is
+    allowed at $t_k$ if and only if
 
-        sqrt(lambda |w_k| |H_k|) + |m|_max dt + tau_max (t_end - t_k) <= lambda w_max,
+    $$
+    \sqrt{\lambda\, |\omega_k|\, |H_k|} + |m|_{\max}\, \Delta t
+    + \tau_{\max}\, (t_\text{end} - t_k) \le \lambda\, \omega_{\max},
+    $$
 
-    with |w_k| and |H_k| = |I w_k| those of the simulated body. Then, for every plant of the
-    configured ones, |w(t)| <= w_max at every instant of the episode whatever the policy
-    sends: the theorem of `massprops_env.core.engine.shield` and its proof (in short,
-    lambda |w|^2 <= 2 T; T is constant in a coast and grows by at most |m| |w| per second
-    while firing; and 2 T_k = w_k . H_k <= |w_k| |H_k| at every decision). So the rate limit
+    with $|\omega_k|$ and $|H_k| = |I \omega_k|$ those of the simulated body. Then, for every
+    plant of the configured ones, $|\omega(t)| \le \omega_{\max}$ at every instant of the
+    episode whatever the policy sends: the theorem of `massprops_env.core.engine.shield` and
+    its proof (in short, $\lambda |\omega|^2 \le 2 T$; $T$ is constant in a coast and grows by
+    at most $|m|\, |\omega|$ per second while firing; and
+    $2 T_k = \omega_k \cdot H_k \le |\omega_k|\, |H_k|$ at every decision). So the rate limit
     never ends a shielded episode (up to the RK4 integrator's error, far inside the bound's
     slack). A coast is always allowed. Refused with a ValueError naming them: configured plants that
     are not provably positive definite, a reset plant outside the configured ones, and a
-    world whose disturbance torques alone could pass the limit before t_end.
+    world whose disturbance torques alone could pass the limit before $t_\text{end}$.
 
     ## The real jetpack's errors (off by default)
     The error fields (`massprops_env.config.ERROR_FIELDS`; presets in ``configs/env/``:
@@ -226,7 +251,7 @@ class SaferEnv(gym.Env):
     is drawn and the episodes are the idealised ones bit for bit.
 
     ## Episode End
-    - Termination: the true body rate |w| exceeds ``rate_limit_deg_s`` (default 60 deg/s;
+    - Termination: the true body rate $|\omega|$ exceeds ``rate_limit_deg_s`` (default 60 deg/s;
       the paper's maneuvers peak near 53) in any gyro sample; the step carries the penalty.
     - Truncation: the episode's time runs out (``max_episode_steps`` in the spec, 60 or 64 at
       the default 1 s interval; the env also truncates itself at ``episode_duration``, so
@@ -234,22 +259,23 @@ class SaferEnv(gym.Env):
 
     ## Info
     ``eps_I`` (and ``eps_R`` in the full env) percent, ``cond``, ``rank_deficient``,
-    ``estimate`` and ``estimate_sd`` (SI), ``true_theta``, ``jet_seconds_used``,
+    ``theta_hat`` and ``theta_sd`` (the estimate and its SDs, SI), ``theta_true``,
+    ``jet_seconds_used``,
     ``jets_fired``, ``firing_refused``, ``jet_select_dropped``, ``peak_rate_deg_s`` (episode so
     far), ``rate_limit_exceeded``, ``action_mask``; with the rate shield ``shielded`` (the
     step's action was masked and flown as a coast); with the bias-compensated estimator also
     ``compensated`` and ``information_retained``. With the information tracked
-    (``track_information=True`` or the "information" reward): ``crlb_I`` (and ``crlb_R`` in
+    (``track_information=True`` or the "crlb" reward): ``crlb_I`` (and ``crlb_R`` in
     the full env), the Cramér–Rao bound of the data so far on this episode's true plant,
     percent RMS relative error (inf until the data determine every parameter). With priors
     in play as well (``priors``, or the world's own error bounds): the posterior (Van Trees)
     bounds under them at this episode's true plant and calibration, percent, ``posterior_I``,
     ``posterior_shape`` (inertia over its trace), ``posterior_R`` (full env) and
-    ``posterior_Iinv_m`` (RMS over the commands fired of I^-1 m), with ``posterior_rank``, the
+    ``posterior_Iinv_m`` (RMS over the commands fired of $I^{-1} m$), with ``posterior_rank``, the
     rank of the posterior information in the calibrated model's parameters (the bounds are
     inf, never NaN, while it is below their count). With
     ``record_episode=True`` the episode's last step also carries ``recording``, a
-    `massprops_env.core.engine.episodes.EpisodeRecording` of all its gyro samples and commands
+    `massprops_env.core.engine.recording.EpisodeRecording` of all its gyro samples and commands
     (in the vector env: ``info["final_info"]["recording"]``), so that any estimator can be
     run on it.
 
@@ -265,7 +291,7 @@ class SaferEnv(gym.Env):
     ``render_mode`` ("rgb_array" or "human"). Invalid or unknown arguments raise ValueError
     naming them.
 
-    Rendering: ``rgb_array`` frames show the rates, the firings, cond(Phi) and eps against
+    Rendering: ``rgb_array`` frames show the rates, the firings, cond(Φ) and ε against
     time and the polhode on the normalized energy ellipsoid; ``human`` shows them in a
     matplotlib window, and on a machine without a display draws nothing (noted at
     the ``massprops_env`` logger's info level).
@@ -277,6 +303,10 @@ class SaferEnv(gym.Env):
       ``population_spread``), plant files (``plant=PATH``), the rate shield (``rate_shield``,
       ``info["shielded"]``), the vector env's reset option of one plant per env, and the
       calibration priors (``priors``, ``reward_mode="posterior"``, ``info["posterior_I"]`` ...).
+      In 0.3 the reward mode "information" became "crlb", and ``info["estimate"]``,
+      ``"estimate_sd"`` and ``"true_theta"`` became ``"theta_hat"``, ``"theta_sd"`` and
+      ``"theta_true"``; the earlier names still work (the mode with a DeprecationWarning,
+      the keys beside the new ones) until 0.4. The episodes are unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
@@ -291,13 +321,15 @@ class SaferEnv(gym.Env):
         self.engine = EpisodeBatch(self.config.episode_params(), 1)
         self.action_space, self.observation_space = make_spaces(self.engine.params)
         discrete = isinstance(self.action_space, spaces.Discrete)
-        self._discrete_actions = int(self.action_space.n) if discrete else 0
+        self._discrete_actions = int(self.action_space.n) if discrete else 0  # type: ignore[union-attr]
         self.observation_names = observation_names(self.engine.params)
         self._needs_reset = True
-        self._renderer = None
+        self._renderer: EpisodeRenderer | None = None
         self._history: list[dict[str, Any]] = []
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         options = dict(options or {})
         check_keys(options, RESET_OPTIONS, "reset option")
@@ -309,7 +341,7 @@ class SaferEnv(gym.Env):
             self._history = [self._frame_record(info, ())]
         return out.obs[0], info
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("the episode has ended (or never started): call reset() first")
         if not self._valid_action(action):
@@ -329,7 +361,7 @@ class SaferEnv(gym.Env):
                 self.render()
         return out.obs[0], float(out.reward[0]), terminated, truncated, info
 
-    def _valid_action(self, action) -> bool:
+    def _valid_action(self, action: Any) -> bool | np.bool_:
         """``action_space.contains(action)``, with a fast path for an int of Discrete(n) (the
         same answer: 0 <= action < n)."""
         if (
@@ -350,7 +382,9 @@ class SaferEnv(gym.Env):
         return MassProperties(self.engine.inertia[0].copy(), self.engine.com[0].copy())
 
     # ------------------------------------------------------------------ rendering
-    def _frame_record(self, info, fired_parts) -> dict[str, Any]:
+    def _frame_record(
+        self, info: dict[str, Any], fired_parts: Sequence[bool] | np.ndarray
+    ) -> dict[str, Any]:
         """What the renderer draws of one interval (the reset record has no samples)."""
         engine = self.engine
         return {
@@ -365,7 +399,7 @@ class SaferEnv(gym.Env):
             "rank_deficient": bool(info["rank_deficient"]),
         }
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to gym.make")
             return None
@@ -379,12 +413,12 @@ class SaferEnv(gym.Env):
             return None
         return frame
 
-    def __getstate__(self):
+    def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_renderer"] = None  # a matplotlib figure does not pickle; it is redrawn
         return state
 
-    def close(self):
+    def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import numbers
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -29,10 +30,10 @@ PLANT_KEYS = ("name", "inertia", "com")
 _REQUIRED = ("inertia", "com")
 
 
-def _numbers(value, shape: tuple[int, ...], where: str, key: str) -> np.ndarray:
+def _numbers(value: object, shape: tuple[int, ...], where: str, key: str) -> np.ndarray:
     """``value`` as a float array of ``shape``; booleans and strings are not numbers."""
 
-    def check(item):
+    def check(item: object) -> float | list[Any]:
         if isinstance(item, list):
             return [check(x) for x in item]
         if isinstance(item, bool) or not isinstance(item, numbers.Real):
@@ -60,7 +61,7 @@ def _numbers(value, shape: tuple[int, ...], where: str, key: str) -> np.ndarray:
     return array
 
 
-def _plant(entry, index: int, source: str) -> tuple[str, MassProperties]:
+def _plant(entry: object, index: int, source: str) -> tuple[str, MassProperties]:
     name = entry.get("name") if isinstance(entry, dict) else None
     where = f"{source}: plant {index}" + (f" ({name!r})" if name is not None else "")
     if not isinstance(entry, dict):

@@ -13,7 +13,10 @@ policy, and the timeline goes on at the next interval.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from massprops_env.config import EnvConfig
 from massprops_env.core.physics.jet_select import command_to_multidiscrete
@@ -45,12 +48,18 @@ class ManeuverPolicy:
         else:
             self.actions = np.stack([command_to_multidiscrete(COMMAND_NAMES[c]) for c in padded])
 
-    def action_at(self, step) -> np.ndarray:
+    def action_at(self, step: ArrayLike) -> np.ndarray:
         """Action(s) for decision step(s) ``step`` (0-based)."""
         step = np.clip(np.asarray(step, dtype=np.int64), 0, self.actions.shape[0] - 1)
         return self.actions[step]
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(
+        self,
+        observation: ArrayLike,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         """SB3-style: (action(s), state) for one observation or a batch."""
         observation = np.asarray(observation)
         elapsed = observation[..., ELAPSED_INDEX].astype(np.float64)

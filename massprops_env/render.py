@@ -113,6 +113,22 @@ def _decades(lo: float, hi: float) -> tuple[float, float]:
 _log = logging.getLogger("massprops_env")
 
 
+_LABEL = {"fontsize": 7, "labelpad": 1}
+_SMALL_LEGEND = {
+    "fontsize": 7,
+    "frameon": False,
+    "handlelength": 1.3,
+    "columnspacing": 0.9,
+    "borderaxespad": 0.1,
+    "handletextpad": 0.4,
+}
+
+
+def _animated_line(ax, style="-", **kwargs):
+    """An empty animated line on ``ax``, filled frame by frame."""
+    return ax.plot([], [], style, animated=True, **kwargs)[0]
+
+
 class EpisodeRenderer:
     """Draws an episode's history (`SaferEnv._frame_record` records) into RGB frames.
 
@@ -139,14 +155,8 @@ class EpisodeRenderer:
     def _build(self) -> None:
         """Create the figure, its fixed axes and legends, and the (animated) data artists."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.collections import PolyCollection
         from matplotlib.figure import Figure
-        from matplotlib.lines import Line2D
-        from matplotlib.patches import Patch
-        from matplotlib.ticker import NullLocator
-        from matplotlib.transforms import blended_transform_factory
 
-        config = self.config
         fig = Figure(figsize=FIGSIZE_IN, dpi=DPI)
         FigureCanvasAgg(fig)
         grid = fig.add_gridspec(
@@ -165,25 +175,33 @@ class EpisodeRenderer:
         ax_cond = fig.add_subplot(grid[2, 0], sharex=ax_rates)
         ax_eps = ax_cond.twinx()
         ax_3d = fig.add_subplot(grid[:, 1], projection="3d")
-        label = {"fontsize": 7, "labelpad": 1}
         for ax in (ax_rates, ax_fire, ax_cond, ax_eps):
             ax.tick_params(labelsize=7, length=2, pad=1)
         for ax in (ax_rates, ax_fire):
             ax.tick_params(labelbottom=False)
-        ax_rates.set_xlim(0.0, config.episode_duration)
-        small_legend = {"fontsize": 7, "frameon": False, "handlelength": 1.3}
-        small_legend.update(columnspacing=0.9, borderaxespad=0.1, handletextpad=0.4)
+        ax_rates.set_xlim(0.0, self.config.episode_duration)
+        self._build_rates(ax_rates)
+        self._build_firings(ax_fire)
+        self._build_cond(ax_cond, ax_eps)
+        self._build_polhode(fig, ax_3d)
+        self._title = fig.suptitle("", fontsize=9, y=0.985, animated=True)
+        self._fig, self._ax_3d, self._ax_cond = fig, ax_3d, ax_cond
+        self._wireframe = None
+        self._inertia_key: bytes | None = None
+        self._background = None
 
-        def line(ax, style="-", **kwargs):
-            return ax.plot([], [], style, animated=True, **kwargs)[0]
+    def _build_rates(self, ax_rates) -> None:
+        """The rates panel: ω and |ω| with the limit."""
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Patch
 
-        # 1. rates, with the limit
-        self._rate_lines = [line(ax_rates, lw=0.9, color=c) for c in RATE_COLORS]
-        self._norm_line = line(ax_rates, "--", lw=0.8, color="0.4")
+        config = self.config
+        self._rate_lines = [_animated_line(ax_rates, lw=0.9, color=c) for c in RATE_COLORS]
+        self._norm_line = _animated_line(ax_rates, "--", lw=0.8, color="0.4")
         for sign in (1.0, -1.0):
             ax_rates.axhline(sign * config.rate_limit_deg_s, color="tab:red", lw=0.6, ls=":")
         ax_rates.set_ylim(-self.rate_axis_limit, self.rate_axis_limit)
-        ax_rates.set_ylabel("ω (deg/s)", **label)
+        ax_rates.set_ylabel("ω (deg/s)", **_LABEL)
         ax_rates.grid(True, lw=0.3)
         rate_handles = [
             Line2D([], [], color=c, lw=0.9, label=f"ω{a}")
@@ -200,10 +218,13 @@ class EpisodeRenderer:
             loc="lower left",
             bbox_to_anchor=(0.0, 1.0),
             ncol=7,
-            **small_legend,
+            **_SMALL_LEGEND,
         )
 
-        # 2. firings: one row per family, + above - (the y axis points down)
+    def _build_firings(self, ax_fire) -> None:
+        """The firings panel: one row per family, + above - (the y axis points down)."""
+        from matplotlib.collections import PolyCollection
+
         self._bars = PolyCollection([], edgecolors="none", animated=True)
         ax_fire.add_collection(self._bars)
         ax_fire.set_ylim(len(FAMILIES), 0.0)
@@ -212,9 +233,17 @@ class EpisodeRenderer:
         for row in range(1, len(FAMILIES)):
             ax_fire.axhline(row, color="0.8", lw=0.4)
         ax_fire.grid(True, axis="x", lw=0.3)
-        ax_fire.set_ylabel("fired", **label)
+        ax_fire.set_ylabel("fired", **_LABEL)
 
-        # 3. cond and ε
+    def _build_cond(self, ax_cond, ax_eps) -> None:
+        """The conditioning panel: cond(Φ) and ε, with the rank-deficient stretches."""
+        from matplotlib.collections import PolyCollection
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Patch
+        from matplotlib.ticker import NullLocator
+        from matplotlib.transforms import blended_transform_factory
+
+        config = self.config
         self._deficient = PolyCollection(
             [],
             facecolors=RANK_DEFICIENT_COLOR,
@@ -223,18 +252,18 @@ class EpisodeRenderer:
             transform=blended_transform_factory(ax_cond.transData, ax_cond.transAxes),
         )
         ax_cond.add_collection(self._deficient)
-        self._cond_line = line(ax_cond, ".-", ms=2.5, lw=0.9, color=COND_COLOR)
+        self._cond_line = _animated_line(ax_cond, ".-", ms=2.5, lw=0.9, color=COND_COLOR)
         self._eps_lines = {
-            "eps_I": line(ax_eps, ".-", ms=2.5, lw=0.9, color=EPS_I_COLOR),
-            "eps_R": line(ax_eps, ".-", ms=2.5, lw=0.9, color=EPS_R_COLOR),
+            "eps_I": _animated_line(ax_eps, ".-", ms=2.5, lw=0.9, color=EPS_I_COLOR),
+            "eps_R": _animated_line(ax_eps, ".-", ms=2.5, lw=0.9, color=EPS_R_COLOR),
         }
         for ax, limits in ((ax_cond, self.cond_range), (ax_eps, self.eps_range)):
             ax.set_yscale("log")
             ax.set_ylim(*limits)
             ax.yaxis.set_minor_locator(NullLocator())
-        ax_cond.set_ylabel("cond(Φ)", **label)
-        ax_eps.set_ylabel("ε (%)", **label)
-        ax_cond.set_xlabel("t (s)", **label)
+        ax_cond.set_ylabel("cond(Φ)", **_LABEL)
+        ax_eps.set_ylabel("ε (%)", **_LABEL)
+        ax_cond.set_xlabel("t (s)", **_LABEL)
         ax_cond.grid(True, lw=0.3)
         handles = [
             Line2D([], [], color=COND_COLOR, lw=0.9, label="cond(Φ)"),
@@ -248,10 +277,13 @@ class EpisodeRenderer:
             loc="upper right",
             bbox_to_anchor=(1.0, -0.2),
             ncol=len(handles),
-            **small_legend,
+            **_SMALL_LEGEND,
         )
 
-        # 4. polhode (the ellipsoid goes in with the first inertia matrix)
+    def _build_polhode(self, fig, ax_3d) -> None:
+        """The polhode panel (the ellipsoid goes in with the first inertia matrix)."""
+        from matplotlib.lines import Line2D
+
         ax_3d.set_box_aspect((1.0, 1.0, 1.0), zoom=1.15)
         ax_3d.view_init(elev=22.0, azim=-55.0)
         for axis, name in zip((ax_3d.xaxis, ax_3d.yaxis, ax_3d.zaxis), "xyz", strict=True):
@@ -275,14 +307,8 @@ class EpisodeRenderer:
             loc="lower center",
             bbox_to_anchor=(0.8, 0.01),
             ncol=3,
-            **small_legend,
+            **_SMALL_LEGEND,
         )
-
-        self._title = fig.suptitle("", fontsize=9, y=0.985, animated=True)
-        self._fig, self._ax_3d, self._ax_cond = fig, ax_3d, ax_cond
-        self._wireframe = None
-        self._inertia_key: bytes | None = None
-        self._background = None
 
     def _set_ellipsoid(self, inertia: np.ndarray) -> bool:
         """Put the energy ellipsoid of ``inertia`` in the background (when it changed).

@@ -15,7 +15,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+)
 
 
 class SaferSB3VecEnv(VecEnv):
@@ -62,12 +67,12 @@ class SaferSB3VecEnv(VecEnv):
         )
 
     # ------------------------------------------------------------------ VecEnv API
-    def reset(self):
+    def reset(self) -> VecEnvObs:
         seeds = self._seeds if any(s is not None for s in self._seeds) else None
         options = self._options[0] if self._options[0] else None
         if any(o != self._options[0] for o in self._options):
             raise ValueError("per-env reset options differ; the vector env takes one set")
-        obs, info = self.vector_env.reset(seed=seeds, options=options)
+        obs, info = self.vector_env.reset(seed=seeds, options=options)  # type: ignore[arg-type]
         self.reset_infos = self._split_info(info)
         self._reset_seeds()
         self._reset_options()
@@ -78,7 +83,7 @@ class SaferSB3VecEnv(VecEnv):
         seeds = [int(s) for s in seeds]
         if len(seeds) != self.num_envs or any(s < 0 for s in seeds):
             raise ValueError(f"seed_each needs {self.num_envs} non-negative seeds, got {seeds}")
-        self._seeds = seeds
+        self._seeds = seeds  # type: ignore[assignment]
         return list(seeds)
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -116,7 +121,11 @@ class SaferSB3VecEnv(VecEnv):
         )
 
     def env_method(
-        self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
     ) -> list[Any]:
         method = getattr(self.vector_env, method_name)
         return self._per_env(method(*method_args, **method_kwargs), indices)
@@ -171,7 +180,7 @@ def make_sb3_vec_env(
         num_envs=num_envs,
         vectorization_mode="vector_entry_point",
         autoreset_mode=AutoresetMode.SAME_STEP,
-        **({"info_keys": tuple(info_keys)} if info_keys is not None else {}),
+        **({"info_keys": tuple(info_keys)} if info_keys is not None else {}),  # type: ignore[arg-type]
         **env_kwargs,
     )
     venv = SaferSB3VecEnv(vector_env, info_keys=info_keys, time_limit_terminal=time_limit_terminal)

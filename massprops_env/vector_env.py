@@ -10,7 +10,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from massprops_env.config import EnvConfig, check_keys
-from massprops_env.core.engine.episodes import EpisodeBatch, observation_names
+from massprops_env.core.engine.batch import EpisodeBatch
+from massprops_env.core.engine.observation import observation_names
 from massprops_env.env import RESET_OPTIONS, check_plant_option, make_spaces
 
 
@@ -23,7 +24,8 @@ class SaferVectorEnv(VectorEnv):
     same seeds it gives the same observations, rewards, terminations, truncations and infos
     as N single envs in a ``SyncVectorEnv`` with the same autoreset mode.
 
-    Autoreset (``autoreset_mode``): NEXT_STEP by default, as Gymnasium's own vector envs, so
+    ## Autoreset (``autoreset_mode``)
+    NEXT_STEP by default, as Gymnasium's own vector envs, so
     that Gymnasium's vector wrappers (``NormalizeObservation``, ``RecordEpisodeStatistics``,
     ...) compose with it; this is also what RLlib's env runner expects. The ending step
     returns the episode's last observation and info (and ``info["recording"]`` if recorded);
@@ -37,13 +39,17 @@ class SaferVectorEnv(VectorEnv):
     mask, as Gymnasium's vector envs do. Either way every env draws the same episodes from
     its seed.
 
-    Seeding: ``reset(seed=s)`` seeds env i with s + i (a list seeds each env); every env draws
+    ## Seeding
+    ``reset(seed=s)`` seeds env i with s + i (a list seeds each env); every env draws
     its plant and gyro noise from its own generator, also on autoreset.
 
-    Reset options: ``options={"plant": p}`` as for `SaferEnv` (a plant name or a
+    ## Reset options
+    ``options={"plant": p}`` as for `SaferEnv` (a plant name or a
     ``MassProperties``, for every env), or a list of N ``MassProperties``: env i then flies
     the i-th (its gyro noise still drawn from its own generator; with the rate shield on, each
     must lie in the shield's plants). An autoreset draws from the configured plants again.
+
+    ## Arguments
 
     Args:
         num_envs: N.
@@ -58,9 +64,9 @@ class SaferVectorEnv(VectorEnv):
             the compiled step of 16.
         **kwargs: `EnvConfig` fields, as for the single env.
 
-    Version History:
-        - v0: the default autoreset mode is NEXT_STEP, Gymnasium's (it was SAME_STEP before
-          version 0.2.0 of the package; pass ``autoreset_mode="SameStep"`` for that).
+    ## Version History
+    - v0: the default autoreset mode is NEXT_STEP, Gymnasium's (it was SAME_STEP before
+      version 0.2.0 of the package; pass ``autoreset_mode="SameStep"`` for that).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -99,7 +105,7 @@ class SaferVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.observation_names = observation_names(self.engine.params)
-        self._rngs = [None] * self.num_envs
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._started = False
         self._everyone = np.arange(self.num_envs)
         self._ended = np.zeros(self.num_envs, dtype=bool)  # NEXT_STEP: reset on the next step
@@ -110,7 +116,9 @@ class SaferVectorEnv(VectorEnv):
             raise ValueError(f"info_keys={info_keys!r}: must be a tuple of info entry names")
         self.info_keys = None if info_keys is None else tuple(info_keys)
 
-    def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         options = dict(options or {})
         check_keys(options, RESET_OPTIONS, "reset option")
         plants = check_plant_option(options.get("plant"), self.num_envs)
@@ -125,12 +133,14 @@ class SaferVectorEnv(VectorEnv):
         for i, s in enumerate(seeds):
             if s is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(s)
-        out = self.engine.reset(self._everyone, self._rngs, plants)
+        out = self.engine.reset(self._everyone, self._rngs, plants)  # type: ignore[arg-type]
         self._started = True
         self._ended[:] = False
         return out.obs, self._vector_info(self._engine_info(self._everyone))
 
-    def step(self, actions):
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
         actions = self._checked_actions(actions)
@@ -158,7 +168,9 @@ class SaferVectorEnv(VectorEnv):
             )
         return obs, reward, terminated, truncated, info
 
-    def _advance(self, actions, hold: np.ndarray | None = None):
+    def _advance(
+        self, actions: np.ndarray, hold: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any], np.ndarray]:
         out = self.engine.step(actions, hold)
         obs, info = out.obs, self._vector_info(self._engine_info(self._everyone))
         terminated, truncated = out.terminated, out.truncated
@@ -166,7 +178,9 @@ class SaferVectorEnv(VectorEnv):
             truncated = truncated | ((self.engine.steps >= self.max_episode_steps) & ~terminated)
         return obs, out.reward, terminated, truncated, info, np.flatnonzero(terminated | truncated)
 
-    def _step_next(self, actions):
+    def _step_next(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """NEXT_STEP autoreset: envs that ended on the last step are reset instead of stepped
         (their plant and noise drawn from their generators exactly as SAME_STEP would)."""
         ended = np.flatnonzero(self._ended)
@@ -174,7 +188,7 @@ class SaferVectorEnv(VectorEnv):
         fresh_obs = self._reset_envs(ended) if ended.size else None
         obs, reward, terminated, truncated, info, done = self._advance(actions, hold=ended)
         if ended.size:
-            self._write_reset(ended, fresh_obs, obs, info)
+            self._write_reset(ended, fresh_obs, obs, info)  # type: ignore[arg-type]
             reward[ended] = 0.0
             terminated[ended] = truncated[ended] = False
             done = np.setdiff1d(done, ended)
@@ -186,9 +200,11 @@ class SaferVectorEnv(VectorEnv):
 
     def _reset_envs(self, index: np.ndarray) -> np.ndarray:
         """Start new episodes in envs ``index`` from their own generators; their first obs."""
-        return self.engine.reset(index, [self._rngs[i] for i in index]).obs
+        return self.engine.reset(index, [self._rngs[i] for i in index]).obs  # type: ignore[arg-type, misc]
 
-    def _write_reset(self, index: np.ndarray, fresh_obs: np.ndarray, obs, info) -> None:
+    def _write_reset(
+        self, index: np.ndarray, fresh_obs: np.ndarray, obs: np.ndarray, info: dict[str, Any]
+    ) -> None:
         """Put the new episodes' first observation and info into this step's outputs."""
         obs[index] = fresh_obs
         for key, value in self._engine_info(index).items():
@@ -208,7 +224,7 @@ class SaferVectorEnv(VectorEnv):
         """Valid actions of every env now (N, 13) or (N, 18)."""
         return self.engine.action_masks()
 
-    def _checked_actions(self, actions) -> np.ndarray:
+    def _checked_actions(self, actions: Any) -> np.ndarray:
         try:
             actions = np.asarray(actions)
         except (TypeError, ValueError) as error:
@@ -221,7 +237,7 @@ class SaferVectorEnv(VectorEnv):
                 f"actions must be integers of shape {expected}, got {actions.dtype} {actions.shape}"
             )
         space = self.single_action_space
-        high = space.nvec if self.config.action_mode == "multidiscrete" else space.n
+        high = space.nvec if self.config.action_mode == "multidiscrete" else space.n  # type: ignore[attr-defined]
         if actions.min() >= 0 and (actions < high).all():  # the common case, in two reductions
             return actions
         valid = ((actions >= 0) & (actions < high)).reshape(self.num_envs, -1).all(axis=1)

@@ -11,7 +11,7 @@ with ``gym.make`` (rl-zoo3's ``env_wrapper``, for one).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 
@@ -21,6 +21,6 @@ class TerminalTimeLimit(gym.Wrapper):
     False); observations, rewards and infos pass unchanged. Wrap outside the ``TimeLimit``
     that ``gym.make`` adds."""
 
-    def step(self, action: Any):
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         return obs, reward, bool(terminated or truncated), False, info

@@ -3,7 +3,7 @@ calibration under the flight priors must pay when the hardware is in fact perfec
 
 For the paper's maneuvers on the nominal plant (c.m. known, 0.1 deg/s gyro noise), with the
 `flight` preset's error bounds as Gaussian priors: the posterior information J_B = F + P
-(`massprops_env.core.information.bounds.posterior`) and, for the linearized MAP estimate
+(`massprops_env.core.information.posterior.posterior`) and, for the linearized MAP estimate
 theta_hat = J_B^-1 (J^T r / s^2 + P theta_prior), its error covariance when the calibration
 sits exactly at the prior's mean (the clean world): J_B^-1 F J_B^-1. Its inertia block, as a
 relative RMS, against the clean Cramér–Rao bound of plain ML (no calibration in the model):
@@ -23,12 +23,9 @@ from massprops.reproduce import (
     flight_priors,
     flight_world_data,
 )
-from massprops_env.core.information.bounds import (
-    OutputErrorModel,
-    cramer_rao,
-    full_information,
-    posterior,
-)
+from massprops_env.core.information.data import OutputErrorModel
+from massprops_env.core.information.fisher import cramer_rao, full_information
+from massprops_env.core.information.posterior import posterior
 
 
 def clean_world_price(name: str) -> dict[str, float]:

@@ -46,6 +46,11 @@ VARIANTS = {
             "solar_torque_nm": 5e-6,
         },
     ),
+    "posterior": ("MassProps/SaferInertia-v0", {"reward_mode": "posterior", "priors": "flight"}),
+    "full_posterior": (
+        "MassProps/SaferMassProps-v0",
+        {"reward_mode": "posterior", "priors": "flight", "thrust_error": 0.03},
+    ),
     "full_flight_information": (
         "MassProps/SaferMassProps-v0",
         {
@@ -63,6 +68,10 @@ INFO_KEYS = (
     "cond",
     "crlb_I",
     "crlb_R",
+    "posterior_I",
+    "posterior_shape",
+    "posterior_R",
+    "posterior_Iinv_m",
     "estimate",
     "estimate_sd",
     "jet_seconds_used",

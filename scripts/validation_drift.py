@@ -20,7 +20,8 @@ from run_folders import require_files
 SCORED = {
     None: "eps(I)",
     "lse": "eps(I)",
-    "information": "Cramér-Rao bound",
+    "information": "Cramér-Rao bound",  # the earlier name of "crlb"
+    "crlb": "Cramér-Rao bound",
     "posterior": "posterior bound",
 }
 

@@ -221,4 +221,4 @@ def test_error_fields_reach_the_core_in_si_units():
     sources = config.episode_params().errors
     assert sources.jet_misalignment == pytest.approx(math.radians(1.0))
     assert sources.gyro_quantization == pytest.approx(math.radians(0.025))
-    assert sources.aerodynamic_torque == 7e-4 and sources.thrust_error == 0.0
+    assert sources.aero_torque == 7e-4 and sources.thrust_error == 0.0

@@ -13,7 +13,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import massprops_env  # noqa: F401  (registers the ids)
 from massprops_env.config import FULL_ENV_ID, INERTIA_ENV_ID
-from massprops_env.core.estimation.lse import EstimatorSpec, estimate_batch, relative_error
+from massprops_env.core.estimation.lse import EstimatorSpec, estimate_batch
+from massprops_env.core.estimation.metrics import relative_error
 from massprops_env.core.physics.maneuvers import MANEUVERS
 from massprops_env.core.physics.simulate import simulate_maneuver
 from massprops_env.policies import scripted_policy
@@ -290,8 +291,9 @@ def _recorded_episode(env_id, policy_name, seed=0, **kwargs):
     ("env_id", "maneuver"), [(INERTIA_ENV_ID, "triple"), (FULL_ENV_ID, "thrusting")]
 )
 def test_the_bound_in_the_info_is_the_cores_bound_of_the_recorded_data(env_id, maneuver):
-    from massprops_env.core.engine.episodes import stack_recordings
-    from massprops_env.core.information.bounds import OutputErrorModel, cramer_rao
+    from massprops_env.core.engine.recording import stack_recordings
+    from massprops_env.core.information.data import OutputErrorModel
+    from massprops_env.core.information.fisher import cramer_rao
 
     env, trace = _recorded_episode(env_id, maneuver, seed=3, track_information=True)
     final = trace[-1][-1]
@@ -311,7 +313,7 @@ def test_the_bound_in_the_info_is_the_cores_bound_of_the_recorded_data(env_id, m
 
 
 def test_a_recorded_episode_gives_the_envs_own_estimate_to_the_batch_estimator():
-    from massprops_env.core.engine.episodes import stack_recordings
+    from massprops_env.core.engine.recording import stack_recordings
     from massprops_env.core.estimation.lse import EstimatorSpec, estimate_batch
     from massprops_env.core.physics.safer import moment_about_com
 
@@ -325,9 +327,7 @@ def test_a_recorded_episode_gives_the_envs_own_estimate_to_the_batch_estimator()
 
 
 def test_information_reward_return_is_a_function_of_the_final_bound():
-    env = gym.make(
-        INERTIA_ENV_ID, reward_mode="information", error_weight=1.3, propellant_cost=0.01
-    )
+    env = gym.make(INERTIA_ENV_ID, reward_mode="crlb", error_weight=1.3, propellant_cost=0.01)
     config = env.unwrapped.config
     trace = _rollout(env, scripted_policy("triple", config), seed=2)
     final = trace[-1][-1]
@@ -339,7 +339,7 @@ def test_information_reward_return_is_a_function_of_the_final_bound():
 
 
 def test_information_reward_in_the_full_env_is_the_mean_over_groups():
-    env = gym.make(FULL_ENV_ID, reward_mode="information")
+    env = gym.make(FULL_ENV_ID, reward_mode="crlb")
     trace = _rollout(env, scripted_policy("thrusting", env.unwrapped.config), seed=1)
     final = trace[-1][-1]
     cap = np.log10(env.unwrapped.config.error_cap_percent)

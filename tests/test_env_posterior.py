@@ -8,8 +8,9 @@ from gymnasium.utils.env_checker import data_equivalence
 
 import massprops_env  # noqa: F401  (registers the ids)
 from massprops_env.config import FULL_ENV_ID, INERTIA_ENV_ID, error_preset
-from massprops_env.core.engine.episodes import stack_recordings
-from massprops_env.core.information.bounds import GyroData, OutputErrorModel, posterior
+from massprops_env.core.engine.recording import stack_recordings
+from massprops_env.core.information.data import GyroData, OutputErrorModel
+from massprops_env.core.information.posterior import posterior
 from massprops_env.core.physics.safer import SaferModel
 from massprops_env.core.world.calibration import JetFiring, calibration_values
 from massprops_env.policies import scripted_policy

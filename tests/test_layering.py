@@ -52,8 +52,8 @@ EXTERNAL = {name: _imports(path) for name, path in MODULES.items()}
 
 
 def test_the_scan_sees_the_project():
-    assert {"massprops_env.core.engine.episodes", "agents.train", "massprops.cli"} <= set(MODULES)
-    assert "massprops_env.core.estimation.lse" in GRAPH["massprops_env.core.engine.episodes"]
+    assert {"massprops_env.core.engine.kernel", "agents.train", "massprops.cli"} <= set(MODULES)
+    assert "massprops_env.core.estimation.lse" in GRAPH["massprops_env.core.engine.kernel"]
     assert "agents.rollout" in GRAPH["agents.train"]  # a function-level import
 
 
@@ -153,7 +153,7 @@ def test_a_room_imports_only_the_rooms_below_it(name):
 
 def test_the_room_arrows_are_acyclic_and_the_scan_sees_them():
     assert _cycle({room: set(below) for room, below in ROOMS.items()}) is None
-    assert "massprops_env.core.world.plants" in GRAPH["massprops_env.core.engine.episodes"]
+    assert "massprops_env.core.world.plants" in GRAPH["massprops_env.core.engine.params"]
 
 
 def _private_imports(path: Path) -> list[str]:

@@ -1,12 +1,12 @@
 """No function of the env library takes more than `MAX_POSITIONAL` positional parameters:
-state travels in named groups (`massprops_env.core.engine.episodes`' kernel groups, the estimator's
+state travels in named groups (`massprops_env.core.engine.state.KernelGroups`, the estimator's
 and the ML's), not in long positional lists kept in step by hand."""
 
 import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-MAX_POSITIONAL = 12
+MAX_POSITIONAL = 8
 
 
 def _positional(node: ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda) -> list[str]:
@@ -31,11 +31,11 @@ def test_the_scan_counts_positional_parameters(tmp_path):
     assert found == {"f": ["a", "b", "c"], "g": ["x", "y"]}
 
 
-def test_no_env_function_takes_more_than_twelve_positional_parameters():
+def test_no_env_function_takes_more_than_eight_positional_parameters():
     offenders = [
         f"{path.relative_to(ROOT)}:{line} {name} ({len(params)})"
         for path in sorted((ROOT / "massprops_env").rglob("*.py"))
         for name, line, params in _functions(path)
         if len(params) > MAX_POSITIONAL
     ]
-    assert not offenders, "more than 12 positional parameters: " + ", ".join(offenders)
+    assert not offenders, "more than 8 positional parameters: " + ", ".join(offenders)

@@ -1,4 +1,4 @@
-"""The native vector env and the SB3 adapter against N single envs."""
+"""The native vector env against N single envs (its SB3 adapter: tests/test_sb3.py)."""
 
 import dataclasses
 
@@ -7,12 +7,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import AutoresetMode
-from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 import massprops_env  # noqa: F401
 from massprops_env.config import FULL_ENV_ID, INERTIA_ENV_ID
-from massprops_env.sb3 import SaferSB3VecEnv, make_sb3_vec_env
 from massprops_env.vector_env import SaferVectorEnv
 
 IDS = [INERTIA_ENV_ID, FULL_ENV_ID]
@@ -202,77 +199,9 @@ def test_vector_env_checks_its_arguments():
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_sb3_adapter_equals_dummy_vec_env(env_id):
-    n = 3
-    ours = make_sb3_vec_env(env_id, n)
-    reference = DummyVecEnv([lambda: gym.make(env_id) for _ in range(n)])
-    ours.seed(11)
-    reference.seed(11)
-    assert np.array_equal(ours.reset(), reference.reset())
-    assert data_equivalence(ours.reset_infos, reference.reset_infos)
-    rng = np.random.default_rng(0)
-    saw_end = False
-    for _ in range(140):
-        actions = rng.integers(0, 13, n)
-        a, b = ours.step(actions), reference.step(actions)
-        assert data_equivalence(a, b, exact=True)
-        if a[2].any():
-            saw_end = True
-            assert all("terminal_observation" in a[3][i] for i in np.flatnonzero(a[2]))
-            assert all(a[3][i]["TimeLimit.truncated"] for i in np.flatnonzero(a[2]))
-            assert data_equivalence(ours.reset_infos, reference.reset_infos)
-    assert saw_end
-
-
-def test_sb3_adapter_can_end_episodes_at_the_time_limit_without_a_bootstrap():
-    """With time_limit_terminal the time limit is a plain end (no TimeLimit.truncated), while
-    everything else the adapter returns stays the same; a rate-limit end is terminal either
-    way."""
-    plain, terminal = (
-        make_sb3_vec_env(INERTIA_ENV_ID, 3, seed=5, time_limit_terminal=flag)
-        for flag in (False, True)
-    )
-    assert np.array_equal(plain.reset(), terminal.reset())
-    ends = 0
-    for _ in range(62):  # one 60-step episode, coasting: it ends on the time limit
-        a, b = plain.step(np.zeros(3, dtype=int)), terminal.step(np.zeros(3, dtype=int))
-        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
-        assert np.array_equal(a[2], b[2])
-        for i in np.flatnonzero(a[2]):
-            ends += 1
-            assert a[3][i]["TimeLimit.truncated"] and not b[3][i]["TimeLimit.truncated"]
-            assert np.array_equal(a[3][i]["terminal_observation"], b[3][i]["terminal_observation"])
-    assert ends == 3
-
-
-def test_sb3_adapter_reaches_the_env():
-    venv = make_sb3_vec_env(INERTIA_ENV_ID, 4, seed=0, jet_budget=1.5)
-    venv.reset()
-    masks = venv.env_method("action_masks")
-    # 1.5 jet-seconds pay for one jet over a 1 s interval, not for a couple's two.
-    assert len(masks) == 4 and masks[0].shape == (13,) and not masks[0][1] and masks[0][7]
-    assert venv.get_attr("config", indices=[1])[0].jet_budget == 1.5
-    assert venv.env_is_wrapped(gym.Wrapper) == [False] * 4
-    with pytest.raises(AttributeError, match="frozen config"):
-        venv.set_attr("config", None)
-    with pytest.raises(ValueError, match="SAME_STEP"):
-        SaferSB3VecEnv(gym.make_vec(INERTIA_ENV_ID, num_envs=2, vectorization_mode="sync"))
-
-
-def test_ppo_trains_through_the_adapter():
-    venv = VecMonitor(make_sb3_vec_env(INERTIA_ENV_ID, 8, seed=0))
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=128, n_epochs=2, seed=0, device="cpu")
-    model.learn(total_timesteps=3072)
-    assert model.num_timesteps >= 3072
-    assert len(model.ep_info_buffer) == 8 * (3072 // 8 // 60)  # every finished episode logged
-    action, _ = model.predict(venv.reset(), deterministic=True)
-    assert action.shape == (8,)
-
-
-@pytest.mark.parametrize("env_id", IDS)
 def test_vector_env_with_the_information_equals_single_envs(env_id):
     n = 20
-    kwargs = {"reward_mode": "information"}
+    kwargs = {"reward_mode": "crlb"}
     native, reference = _pair(env_id, n, **kwargs)
     assert data_equivalence(native.reset(seed=7), reference.reset(seed=7))
     native.action_space.seed(2)
@@ -391,38 +320,3 @@ def test_a_reset_list_gives_every_env_its_own_plant_and_is_checked():
         env.reset(options={"plant": [extremes[0], "nominal", extremes[2]]})
     with pytest.raises(ValueError, match="plant='crew'"):
         env.reset(options={"plant": "crew"})
-
-
-def test_maskable_ppo_trains_on_the_shielded_env_and_never_sends_a_masked_action():
-    from sb3_contrib import MaskablePPO
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class Count(BaseCallback):
-        shielded = violations = masked_entries = 0
-
-        def _on_step(self):
-            for info in self.locals["infos"]:
-                Count.shielded += int(info["shielded"])
-                Count.violations += int(info["rate_limit_exceeded"])
-                Count.masked_entries += int(np.sum(~info["action_mask"]))
-            return True
-
-    # A 15 deg/s limit and a large budget: the shield masks often, from the first episode.
-    venv = VecMonitor(
-        make_sb3_vec_env(
-            INERTIA_ENV_ID,
-            4,
-            seed=0,
-            plant="population",
-            rate_shield=True,
-            rate_limit_deg_s=15.0,
-            jet_budget=200.0,
-        )
-    )
-    model = MaskablePPO(
-        "MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu"
-    )
-    model.learn(total_timesteps=512, callback=Count())
-    assert model.num_timesteps >= 512
-    assert Count.masked_entries > 0  # the masks restricted the agent
-    assert Count.shielded == 0 and Count.violations == 0  # and it kept to them

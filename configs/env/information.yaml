@@ -2,4 +2,4 @@
 # Cramér-Rao bound of the data so far on the true plant (info["crlb_I"]), not the LSE.
 env_id: MassProps/SaferInertia-v0
 env_kwargs:
-  reward_mode: information
+  reward_mode: crlb

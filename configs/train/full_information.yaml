@@ -6,7 +6,7 @@
 env_id: MassProps/SaferMassProps-v0
 env_kwargs:
   observe_estimator: true
-  reward_mode: information
+  reward_mode: crlb
 n_envs: 16
 total_timesteps: 20000000
 seed: 0

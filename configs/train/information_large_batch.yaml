@@ -6,7 +6,7 @@
 env_id: MassProps/SaferInertia-v0
 env_kwargs:
   observe_estimator: true
-  reward_mode: information
+  reward_mode: crlb
 n_envs: 128
 total_timesteps: 4000000
 seed: 0

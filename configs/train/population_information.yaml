@@ -12,7 +12,7 @@ env_kwargs:
   plant: population
   rate_shield: true
   observe_estimator: true
-  reward_mode: information
+  reward_mode: crlb
 n_envs: 16
 total_timesteps: 50000000
 seed: 0

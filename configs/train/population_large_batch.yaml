@@ -9,7 +9,7 @@ env_kwargs:
   plant: population
   rate_shield: true
   observe_estimator: true
-  reward_mode: information
+  reward_mode: crlb
 n_envs: 128
 total_timesteps: 6000000
 seed: 0

@@ -93,11 +93,11 @@ def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int
                 env_id,
                 env_kwargs,
                 args.seeds,
-                args.out,
-                args.processes,
-                estimators,
-                ray_address,
-                progress,
+                out_dir=args.out,
+                processes=args.processes,
+                estimators=estimators,
+                ray_address=ray_address,
+                progress=progress,
                 priors=args.priors,
             )
     except ValueError as error:

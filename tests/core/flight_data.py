@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from massprops_env.core.engine.episodes import EpisodeRecording
+from massprops_env.core.engine.recording import EpisodeRecording
 from massprops_env.core.physics.dynamics import propagate
 from massprops_env.core.physics.maneuvers import Maneuver
 from massprops_env.core.physics.params import MassProperties
@@ -31,8 +31,8 @@ FLIGHT = ErrorSources(
     gyro_misalignment=np.deg2rad(0.5),
     gyro_quantization=np.deg2rad(0.025),
     gravity_gradient_torque=7.6e-5,
-    aerodynamic_torque=7.0e-4,
-    solar_pressure_torque=5.0e-6,
+    aero_torque=7.0e-4,
+    solar_torque=5.0e-6,
 )
 """The `flight` preset's bounds in SI units (configs/env/flight.yaml)."""
 
