@@ -35,7 +35,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from agents.greedy import INFORMATION_MODELS, GreedyPolicy  # noqa: F401 (also from here)
+from agents.greedy import GreedyPolicy
 from agents.greedy_scorers import COAST_RK4_STEP, CRITERIA, LOOKAHEADS  # noqa: F401
 from agents.openloop import (  # noqa: F401 (the open loop's public names, also from here)
     OBJECTIVES,

@@ -17,9 +17,6 @@ from agents.greedy_scorers import SCORERS, GreedySettings, Scorer, nominal_model
 from massprops_env.core.engine.objective import objective_name
 from massprops_env.vector_env import SaferVectorEnv
 
-INFORMATION_MODELS = tuple(SCORERS)  # the objectives it plans for
-"""What the planner may score (`agents.greedy_scorers.SCORERS`' names)."""
-
 
 def rate_screen(valid: np.ndarray, peak: np.ndarray, limit) -> np.ndarray:
     """The commands (N, C) bool that ``valid`` (N, C) allows and whose predicted peak |w|

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from agents.greedy import INFORMATION_MODELS, GreedyPolicy, best_feasible
+from agents.greedy import GreedyPolicy, best_feasible
 from agents.greedy_scorers import (
     SCORERS,
     FisherScorer,
@@ -14,7 +14,7 @@ from massprops_env.core.engine.objective import OBJECTIVES
 
 
 def test_each_objective_has_its_scorer_by_name():
-    assert INFORMATION_MODELS == ("lse", "crlb", "posterior") == OBJECTIVES
+    assert tuple(SCORERS) == ("lse", "crlb", "posterior") == OBJECTIVES
     assert SCORERS == {
         "lse": RegressorScorer,
         "crlb": FisherScorer,
