@@ -413,86 +413,70 @@ def _calibrated_start(theta, layout, n_units, inertia, first):
 
 
 @njit(cache=True, inline="always")
-def _calibrated_interval(body, layout, plant, state, k, jacobian, active, integration) -> int:
-    """Advance ``state`` from sample k - 1 to k under the interval's calibrated moment and
-    force (its command group's, else the data's nominal ones), with the response units the
-    group activates forced; returns the group whose units the forcing holds."""
-    moment, force, forcing, tau, com = (
-        state.moment,
-        state.force,
-        state.forcing,
-        plant.torque,
-        plant.com,
-    )
-    w = state.w
-    if layout.jets_at >= 0:
-        label = body.labels[k - 1]
-        for r in range(3):
-            moment[r] = tau[r] + (plant.group_moment[label, r] if label >= 0 else 0.0)
-            force[r] = plant.group_force[label, r] if label >= 0 else 0.0
-        if jacobian and label != active:
-            for u in range(body.unit_jets.shape[0]):
-                on = label >= 0 and body.group_units[label, u] != 0.0
-                for r in range(3):
-                    forcing[r, layout.n_torque + 3 * u + r] = 1.0 if on else 0.0
-            active = label
-    else:
-        m, f = body.moment_origin[k - 1], body.force[k - 1]
-        moment[0] = m[0] - (com[1] * f[2] - com[2] * f[1]) + tau[0]
-        moment[1] = m[1] - (com[2] * f[0] - com[0] * f[2]) + tau[1]
-        moment[2] = m[2] - (com[0] * f[1] - com[1] * f[0]) + tau[2]
-        force[:] = f
-    inertia, inertia_inv = plant.inertia, plant.inertia_inv
-    if jacobian:
-        rk4_sensitivity_sample(
-            VariationalState(w, state.momentum), RigidBody(inertia, inertia_inv),
-            Held(moment, force, forcing), integration, layout.n_com, state.w_next, state.sens,
-            state.work,
-        )  # fmt: skip
-    else:
-        w_next = state.w_next
-        rk4_sample(w, inertia, inertia_inv, moment, layout.dt, layout.n_substeps, w_next)
-        w[0], w[1], w[2] = w_next[0], w_next[1], w_next[2]
-    return active
+def _group_held(label, tau, group_moment, group_force, moment, force):
+    """The moment (N m) and force (N) held over an interval of command group ``label`` (-1:
+    no jet) into ``moment`` and ``force`` (3,): the group's calibrated ones, plus ``tau``."""
+    for r in range(3):
+        moment[r] = tau[r] + (group_moment[label, r] if label >= 0 else 0.0)
+        force[r] = group_force[label, r] if label >= 0 else 0.0
 
 
 @njit(cache=True, inline="always")
-def _calibrated_sample(body, k, plant, state, out, jacobian, staged):
-    """Sample k's residuals y_k - G w_k - b: its G w_k + b into ``out.predicted`` (if not
-    empty) and, with ``jacobian``, its terms into the state's sums and J^T r (its rows
-    staged, ``staged`` of them so far); returns (|residual|^2, rows staged)."""
-    gyro, bias, w = plant.gyro, plant.bias, state.w
-    y = body.measured[k]
+def _unit_forcing(label, group_units, n_torque, forcing):
+    """dM/d(unit moments) of command group ``label``: 1 on the units it activates, else 0,
+    into the unit columns of ``forcing`` (3, n_torque + 3 U)."""
+    for u in range(group_units.shape[1]):
+        on = label >= 0 and group_units[label, u] != 0.0
+        for r in range(3):
+            forcing[r, n_torque + 3 * u + r] = 1.0 if on else 0.0
+
+
+@njit(cache=True, inline="always")
+def _nominal_held(m, f, com, tau, moment, force):
+    """The moment about the c.m. ``com`` (N m) of the data's moment ``m`` about the origin and
+    force ``f`` (N), plus ``tau``, into ``moment``; ``f`` into ``force``."""
+    moment[0] = m[0] - (com[1] * f[2] - com[2] * f[1]) + tau[0]
+    moment[1] = m[1] - (com[2] * f[0] - com[0] * f[2]) + tau[1]
+    moment[2] = m[2] - (com[0] * f[1] - com[1] * f[0]) + tau[2]
+    force[:] = f
+
+
+@njit(cache=True, inline="always")
+def _calibrated_residual(measured, k, gyro, bias, w, predicted):
+    """Sample k's residual y_k - G w_k - b (rad/s, a 3-tuple); G w_k + b into ``predicted``
+    (K+1, 3) unless it is empty."""
+    y = measured[k]
     r0 = y[0] - (gyro[0, 0] * w[0] + gyro[0, 1] * w[1] + gyro[0, 2] * w[2]) - bias[0]
     r1 = y[1] - (gyro[1, 0] * w[0] + gyro[1, 1] * w[1] + gyro[1, 2] * w[2]) - bias[1]
     r2 = y[2] - (gyro[2, 0] * w[0] + gyro[2, 1] * w[1] + gyro[2, 2] * w[2]) - bias[2]
-    predicted = out.predicted
     if predicted.shape[0] > 0:
         predicted[k, 0], predicted[k, 1], predicted[k, 2] = y[0] - r0, y[1] - r1, y[2] - r2
-    if jacobian:
-        sens, gs, sens_r, gyro_r, bias_r = (
-            state.sens, state.gs, state.sens_r, state.gyro_r, state.bias_r
-        )  # fmt: skip
-        for i in range(sens.shape[1]):
-            s0, s1, s2 = sens[0, i], sens[1, i], sens[2, i]
-            gs[0, i] = gyro[0, 0] * s0 + gyro[0, 1] * s1 + gyro[0, 2] * s2
-            gs[1, i] = gyro[1, 0] * s0 + gyro[1, 1] * s1 + gyro[1, 2] * s2
-            gs[2, i] = gyro[2, 0] * s0 + gyro[2, 1] * s1 + gyro[2, 2] * s2
-            sens_r[i] += gs[0, i] * r0 + gs[1, i] * r1 + gs[2, i] * r2
-        add_rates(state.sums, gs, w)
-        stage_rows(gs, state.block, 3 * staged)
-        staged += 1
-        if staged == GRAM_BLOCK:
-            add_gram(state.block, 3 * staged, state.sums.gram)
-            staged = 0
-        for c in range(3):
-            gyro_r[c] += r0 * w[c]
-            gyro_r[3 + c] += r1 * w[c]
-            gyro_r[6 + c] += r2 * w[c]
-        bias_r[0] += r0
-        bias_r[1] += r1
-        bias_r[2] += r2
-    return r0 * r0 + r1 * r1 + r2 * r2, staged
+    return r0, r1, r2
+
+
+@njit(cache=True, inline="always")
+def _residual_columns(sens, gyro, residual, gs, sens_r):
+    """One sample's G psi into ``gs`` (3, q) and its J^T r terms into ``sens_r`` (q,)."""
+    r0, r1, r2 = residual
+    for i in range(sens.shape[1]):
+        s0, s1, s2 = sens[0, i], sens[1, i], sens[2, i]
+        gs[0, i] = gyro[0, 0] * s0 + gyro[0, 1] * s1 + gyro[0, 2] * s2
+        gs[1, i] = gyro[1, 0] * s0 + gyro[1, 1] * s1 + gyro[1, 2] * s2
+        gs[2, i] = gyro[2, 0] * s0 + gyro[2, 1] * s1 + gyro[2, 2] * s2
+        sens_r[i] += gs[0, i] * r0 + gs[1, i] * r1 + gs[2, i] * r2
+
+
+@njit(cache=True, inline="always")
+def _residual_calibration(w, residual, gyro_r, bias_r):
+    """One sample's J^T r terms of the gyro matrix D (9,) and the bias b (3,)."""
+    r0, r1, r2 = residual
+    for c in range(3):
+        gyro_r[c] += r0 * w[c]
+        gyro_r[3 + c] += r1 * w[c]
+        gyro_r[6 + c] += r2 * w[c]
+    bias_r[0] += r0
+    bias_r[1] += r1
+    bias_r[2] += r2
 
 
 @njit(cache=True, inline="always")
@@ -539,24 +523,58 @@ def calibrated_pass(theta, body, geometry, layout, request, out):
     if not inertia_of(theta, inertia, inertia_inv):
         return np.inf
     plant = _calibrated_plant(theta, body, geometry, layout, inertia, inertia_inv)
-    n_units = body.unit_jets.shape[0] if layout.jets_at >= 0 else 0
+    has_jets = layout.jets_at >= 0
+    n_units = body.unit_jets.shape[0] if has_jets else 0
     state, start = _calibrated_start(theta, layout, n_units, inertia, request.first)
     integration = Integration(layout.dt, layout.n_substeps)
-    jacobian, w = request.jacobian, state.w
+    jacobian, n_torque, predicted = request.jacobian, layout.n_torque, out.predicted
+    # The sample loop reads locals, not the groups' fields: a field read inside the loop
+    # costs a reference count per sample, which made the pass several times slower.
+    tau, com, gyro, bias = plant.torque, plant.com, plant.gyro, plant.bias
+    group_moment, group_force = plant.group_moment, plant.group_force
+    w, w_next, moment, force = state.w, state.w_next, state.moment, state.force
+    sens, momentum, work, gs, forcing = (
+        state.sens, state.momentum, state.work, state.gs, state.forcing
+    )  # fmt: skip
+    sums, block, sens_r, gyro_r, bias_r = (
+        state.sums, state.block, state.sens_r, state.gyro_r, state.bias_r
+    )  # fmt: skip
     staged = 0
     active = -2
     cost = 0.0
     for k in range(start, request.last + 1):
         if k > start:
-            active = _calibrated_interval(
-                body, layout, plant, state, k, jacobian, active, integration
-            )
+            if has_jets:
+                label = body.labels[k - 1]
+                _group_held(label, tau, group_moment, group_force, moment, force)
+                if jacobian and label != active:
+                    _unit_forcing(label, body.group_units, n_torque, forcing)
+                    active = label
+            else:
+                _nominal_held(body.moment_origin[k - 1], body.force[k - 1], com, tau, moment, force)
+            if jacobian:
+                rk4_sensitivity_sample(
+                    VariationalState(w, momentum), RigidBody(inertia, inertia_inv),
+                    Held(moment, force, forcing), integration, layout.n_com, w_next, sens, work,
+                )  # fmt: skip
+            else:
+                rk4_sample(w, inertia, inertia_inv, moment, layout.dt, layout.n_substeps, w_next)
+                w[0], w[1], w[2] = w_next[0], w_next[1], w_next[2]
             if not (abs(w[0]) < 1e6 and abs(w[1]) < 1e6 and abs(w[2]) < 1e6):
                 return np.inf  # diverged (also catches NaN)
         if k < request.first:
             continue
-        sample_cost, staged = _calibrated_sample(body, k, plant, state, out, jacobian, staged)
-        cost += sample_cost
+        r0, r1, r2 = _calibrated_residual(body.measured, k, gyro, bias, w, predicted)
+        cost += r0 * r0 + r1 * r1 + r2 * r2
+        if jacobian:
+            _residual_columns(sens, gyro, (r0, r1, r2), gs, sens_r)
+            add_rates(sums, gs, w)
+            stage_rows(gs, block, 3 * staged)
+            staged += 1
+            if staged == GRAM_BLOCK:
+                add_gram(block, 3 * staged, sums.gram)
+                staged = 0
+            _residual_calibration(w, (r0, r1, r2), gyro_r, bias_r)
     if jacobian:
         _calibrated_jacobian(body, layout, plant, state, staged, theta.shape[0], out)
     return cost
