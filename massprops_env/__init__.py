@@ -1,10 +1,18 @@
 """massprops_env: SAFER mass-property estimation as Gymnasium environments.
 
-Importing the package registers ``MassProps/SaferInertia-v0`` (inertia, c.m. known) and
-``MassProps/SaferMassProps-v0`` (inertia and c.m.); ``gym.make("massprops_env:<id>")`` imports
-it on its own. Registration is cheap: the numerical core loads when an env is made, and
-importing the package changes nothing else in the process (no environment variable, no
-thread setting).
+Importing the package registers one id per world of `massprops_env.worlds` (the docs'
+environment table):
+
+- ``MassProps/SaferInertia-v0`` (inertia, c.m. known) and ``MassProps/SaferMassProps-v0``
+  (inertia and c.m.): the paper's ideal world;
+- ``MassProps/SaferInertiaCrew-v0`` and ``MassProps/SaferMassPropsCrew-v0``: the crew
+  population, the rate shield on, the Cramér–Rao reward;
+- ``MassProps/SaferInertiaFlight-v0`` and ``MassProps/SaferMassPropsFlight-v0``: the real
+  jetpack's errors, the posterior reward.
+
+``gym.make("massprops_env:<id>")`` imports the package on its own. Registration is cheap: the
+numerical core loads when an env is made, and importing the package changes nothing else in
+the process (no environment variable, no thread setting).
 """
 
 from gymnasium.envs.registration import register, registry

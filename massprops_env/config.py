@@ -21,13 +21,16 @@ from massprops_env.core.engine.objective import objective_name
 from massprops_env.core.physics.jet_select import ACTION_MODES
 from massprops_env.core.world.plants import PLANT_CHOICES
 
+# The ids live with their worlds (`massprops_env.worlds`) and stay importable from here.
+from massprops_env.worlds import FULL_ENV_ID as FULL_ENV_ID
+from massprops_env.worlds import INERTIA_ENV_ID as INERTIA_ENV_ID
+from massprops_env.worlds import WORLDS
+
 if TYPE_CHECKING:
     from massprops_env.core.engine.params import EpisodeParams
     from massprops_env.core.world.calibration import Priors
     from massprops_env.core.world.errors import ErrorSources
 
-INERTIA_ENV_ID = "MassProps/SaferInertia-v0"
-FULL_ENV_ID = "MassProps/SaferMassProps-v0"
 ESTIMATORS = ("lse", "bias_compensated")
 
 
@@ -519,11 +522,23 @@ def check_keys(given: dict[str, Any], allowed: set[str], what: str) -> None:
             raise ValueError(f"unknown {what} {key!r}{hint}; known: {', '.join(sorted(allowed))}")
 
 
-ENV_DEFAULTS = {
-    INERTIA_ENV_ID: EnvConfig(estimate_com=False, episode_duration=60.0, jet_budget=30.0),
-    FULL_ENV_ID: EnvConfig(estimate_com=True, episode_duration=64.0, jet_budget=68.0),
-}
-"""Each registered id's default config (its spec's kwargs)."""
+ENV_DEFAULTS = {env_id: EnvConfig(**world.kwargs) for env_id, world in WORLDS.items()}
+"""Each registered id's default config (its spec's kwargs): its world's
+(`massprops_env.worlds.WORLDS`) kwargs over `EnvConfig`'s defaults, validated."""
+
+
+def check_env_id(env_id: Any, source: str = "") -> str:
+    """``env_id`` if it is a registered id (`ENV_DEFAULTS`), else a ValueError naming it (and
+    ``source``, e.g. the file it came from), with a close match and the known ids."""
+    if isinstance(env_id, str) and env_id in ENV_DEFAULTS:
+        return env_id
+    where = f" in {source}" if source else ""
+    close = difflib.get_close_matches(str(env_id), list(ENV_DEFAULTS), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise ValueError(
+        f"env_id={env_id!r}{where}: must be one of the registered ids{hint}: "
+        f"{', '.join(ENV_DEFAULTS)}"
+    )
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -543,9 +558,7 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
 def env_section(data: dict[str, Any], source: str = "config") -> tuple[str, dict[str, Any]]:
     """Validate an ``{env_id, env_kwargs}`` mapping; returns (env_id, full kwargs)."""
     check_keys(data, {"env_id", "env_kwargs"}, f"key in {source}")
-    env_id = data.get("env_id", INERTIA_ENV_ID)
-    if env_id not in ENV_DEFAULTS:
-        raise ValueError(f"env_id={env_id!r} in {source}: must be one of {sorted(ENV_DEFAULTS)}")
+    env_id = check_env_id(data.get("env_id", INERTIA_ENV_ID), source)
     kwargs = data.get("env_kwargs") or {}
     if not isinstance(kwargs, dict):
         raise ValueError(f"env_kwargs in {source} must be a mapping, got {kwargs!r}")

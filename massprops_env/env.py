@@ -77,7 +77,7 @@ class SaferEnv(gym.Env):
     samples the rates, and the embedded estimator folds every sample in (square-root
     information form) and re-solves. The reward is the estimator's progress.
 
-    Two registered ids (``import massprops_env``, or ``gym.make("massprops_env:<id>")``):
+    The paper's two envs (``import massprops_env``, or ``gym.make("massprops_env:<id>")``):
 
     | id | estimates | episode | propellant |
     |----|-----------|---------|------------|
@@ -85,7 +85,9 @@ class SaferEnv(gym.Env):
     | ``MassProps/SaferMassProps-v0`` | inertia matrix and c.m. | 64 s | 68 jet-s |
 
     The durations are the paper's maneuver lengths and the budgets what the triple spin-up
-    (30 jet-seconds) and the thrusting maneuver (68) use.
+    (30 jet-seconds) and the thrusting maneuver (68) use. Each also has a crew and a flight
+    world, registered ids of their own with the same durations and budgets (Version History
+    below).
 
     ## Action Space
     ``action_mode="discrete"`` (default): ``Discrete(13)``, one command held for the interval.
@@ -279,6 +281,17 @@ class SaferEnv(gym.Env):
     (in the vector env: ``info["final_info"]["recording"]``), so that any estimator can be
     run on it.
 
+    The cost signal, in Safety-Gymnasium's convention (its tasks' ``info["cost"]``, which
+    OmniSafe's cost limits read): ``cost`` is 1.0 on the step whose peak $|\omega|$ passed
+    ``rate_limit_deg_s`` (the step ``rate_limit_exceeded`` ends the episode on) and 0.0 on
+    every other step; ``cost_excess_deg_s`` is by how much that peak passed the limit, deg/s
+    (0 when it did not). The step on which the env ends the episode (terminated, or
+    ``episode_duration`` run out) also carries ``episode_cost``, the sum of the episode's
+    costs: 0 or 1, since passing the limit ends the episode, so a cost limit on it bounds the
+    fraction of episodes that violate. The rate shield's masked actions are no cost: with
+    ``rate_shield=True`` every cost is 0. In the vector env ``episode_cost`` is in the ending
+    step's info (NEXT_STEP) or its ``info["final_info"]`` (SAME_STEP).
+
     The information is tracked by integrating the rates with their sensitivities (the same
     RK4, with fused multiply-adds): the rates then agree with the untracked env's to about
     1e-15 relative, not bit for bit.
@@ -306,7 +319,16 @@ class SaferEnv(gym.Env):
       In 0.3 the reward mode "information" became "crlb", and ``info["estimate"]``,
       ``"estimate_sd"`` and ``"true_theta"`` became ``"theta_hat"``, ``"theta_sd"`` and
       ``"theta_true"``; the earlier names still work (the mode with a DeprecationWarning,
-      the keys beside the new ones) until 0.4. The episodes are unchanged.
+      the keys beside the new ones) until 0.4. Later added: the cost signal (``info["cost"]``,
+      ``"cost_excess_deg_s"``, ``"episode_cost"``). The episodes are unchanged.
+
+    The registered ids, one per world of `massprops_env.worlds` (where each id's own Version
+    History is, ``World.history``; the docs' environment table says what each world is):
+    ``MassProps/SaferInertia-v0`` and ``MassProps/SaferMassProps-v0`` (the ideal world),
+    ``MassProps/SaferInertiaCrew-v0`` and ``MassProps/SaferMassPropsCrew-v0`` (the crew),
+    ``MassProps/SaferInertiaFlight-v0`` and ``MassProps/SaferMassPropsFlight-v0`` (the
+    flight errors). A changed reward, estimator, plant model or limit is a new version of
+    an id.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
@@ -353,6 +375,8 @@ class SaferEnv(gym.Env):
         terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])
         self._needs_reset = terminated or truncated
         info = self.engine.info_one(0)
+        if self._needs_reset:
+            info["episode_cost"] = float(self.engine.episode_cost[0])
         if self._needs_reset and self.config.record_episode:
             info["recording"] = self.engine.recording(0)
         if self.render_mode is not None:

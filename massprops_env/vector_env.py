@@ -37,7 +37,8 @@ class SaferVectorEnv(VectorEnv):
     are in ``info["final_obs"]`` (an object array, None for envs that did not end) and
     ``info["final_info"]`` (a dict of arrays), each with its ``_final_obs``/``_final_info``
     mask, as Gymnasium's vector envs do. Either way every env draws the same episodes from
-    its seed.
+    its seed, and an episode's ``episode_cost`` (`SaferEnv`'s Info) is in its last info,
+    masked by ``_episode_cost`` to the envs whose episode the env itself ended.
 
     ## Seeding
     ``reset(seed=s)`` seeds env i with s + i (a list seeds each env); every env draws
@@ -58,8 +59,9 @@ class SaferVectorEnv(VectorEnv):
         render_mode: not supported (None).
         autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP``, or their
             values "NextStep" / "SameStep"; ``metadata["autoreset_mode"]`` says which.
-        info_keys: the info entries built every step (all by default); an empty tuple builds
-            none (the final observations and recordings still come), which is what training
+        info_keys: the info entries built every step (all by default; ``"episode_cost"`` names
+            the finished episodes' costs); an empty tuple builds none (the final
+            observations and recordings still come), which is what training
             through `massprops_env.sb3` asks for: the info arrays of N envs cost more than
             the compiled step of 16.
         **kwargs: `EnvConfig` fields, as for the single env.
@@ -146,7 +148,7 @@ class SaferVectorEnv(VectorEnv):
         actions = self._checked_actions(actions)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             return self._step_next(actions)
-        obs, reward, terminated, truncated, info, done = self._advance(actions)
+        obs, reward, terminated, truncated, info, done, own = self._advance(actions)
         if done.size:
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in done:
@@ -162,6 +164,8 @@ class SaferVectorEnv(VectorEnv):
                 final_info[key], final_info[f"_{key}"] = masked, mask.copy()
             if self.config.record_episode:
                 final_info["recording"], final_info["_recording"] = self._recordings(done)
+            if own.size and self._builds("episode_cost"):
+                final_info["episode_cost"], final_info["_episode_cost"] = self._episode_costs(own)
             self._write_reset(done, self._reset_envs(done), obs, info)
             info.update(
                 final_obs=final_obs, _final_obs=mask, final_info=final_info, _final_info=mask.copy()
@@ -170,13 +174,19 @@ class SaferVectorEnv(VectorEnv):
 
     def _advance(
         self, actions: np.ndarray, hold: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any], np.ndarray]:
+    ) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any], np.ndarray, np.ndarray
+    ]:
+        """Step every env; (obs, reward, terminated, truncated, info, the envs that ended, the
+        envs that the env itself ended: terminated or out of `episode_duration`)."""
         out = self.engine.step(actions, hold)
         obs, info = out.obs, self._vector_info(self._engine_info(self._everyone))
         terminated, truncated = out.terminated, out.truncated
+        own = np.flatnonzero(terminated | truncated)
         if self.max_episode_steps is not None:
             truncated = truncated | ((self.engine.steps >= self.max_episode_steps) & ~terminated)
-        return obs, out.reward, terminated, truncated, info, np.flatnonzero(terminated | truncated)
+        done = np.flatnonzero(terminated | truncated)
+        return obs, out.reward, terminated, truncated, info, done, own
 
     def _step_next(
         self, actions: np.ndarray
@@ -186,16 +196,18 @@ class SaferVectorEnv(VectorEnv):
         ended = np.flatnonzero(self._ended)
         # Reset before the step (held through it), so the kernel never steps an ended episode.
         fresh_obs = self._reset_envs(ended) if ended.size else None
-        obs, reward, terminated, truncated, info, done = self._advance(actions, hold=ended)
+        obs, reward, terminated, truncated, info, done, own = self._advance(actions, hold=ended)
         if ended.size:
             self._write_reset(ended, fresh_obs, obs, info)  # type: ignore[arg-type]
             reward[ended] = 0.0
             terminated[ended] = truncated[ended] = False
-            done = np.setdiff1d(done, ended)
+            done, own = np.setdiff1d(done, ended), np.setdiff1d(own, ended)
         self._ended[:] = False
         self._ended[done] = True
         if done.size and self.config.record_episode:
             info["recording"], info["_recording"] = self._recordings(done)
+        if own.size and self._builds("episode_cost"):
+            info["episode_cost"], info["_episode_cost"] = self._episode_costs(own)
         return obs, reward, terminated, truncated, info
 
     def _reset_envs(self, index: np.ndarray) -> np.ndarray:
@@ -219,6 +231,18 @@ class SaferVectorEnv(VectorEnv):
             recordings[i] = self.engine.recording(i)
         mask[index] = True
         return recordings, mask
+
+    def _episode_costs(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The finished episodes' costs of envs ``index`` (0 elsewhere) and their mask."""
+        costs = np.zeros(self.num_envs)
+        mask = np.zeros(self.num_envs, dtype=bool)
+        costs[index] = self.engine.episode_cost[index]
+        mask[index] = True
+        return costs, mask
+
+    def _builds(self, key: str) -> bool:
+        """The info entry ``key`` is asked for (``info_keys``)."""
+        return self.info_keys is None or key in self.info_keys
 
     def action_masks(self) -> np.ndarray:
         """Valid actions of every env now (N, 13) or (N, 18)."""

@@ -73,11 +73,21 @@ ENV_LIBRARY = {
     "massprops_env.render",
     "massprops_env.plant_files",
     "massprops_env.wrappers",
+    "massprops_env.worlds",
 }
-"""The env library's modules outside its core: the env, its config, its adapters and
-wrappers, its renderer and its plant-file reader (the reproduction, the benches and the
-command line with its helpers live in ``massprops``)."""
-COMMANDS = ("train", "evaluate", "robustness", "sweep", "reproduce", "bench")
+"""The env library's modules outside its core: the env, its config, its registered worlds,
+its adapters and wrappers, its renderer and its plant-file reader (the reproduction, the
+benches and the command line with its helpers live in ``massprops``)."""
+COMMANDS = (
+    "train",
+    "evaluate",
+    "robustness",
+    "sweep",
+    "reproduce",
+    "bench",
+    "benchmark",
+    "dataset",
+)
 
 
 def test_the_env_package_holds_the_env_and_its_core_only():

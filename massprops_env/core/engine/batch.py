@@ -54,6 +54,7 @@ from massprops_env.core.engine.recording import EpisodeRecording
 from massprops_env.core.engine.shield import COAST_ROW, PlantEnvelope, RateShield
 from massprops_env.core.engine.state import (
     FLAG_DROPPED,
+    FLAG_RATE_LIMIT,
     EngineState,
     KernelGroups,
     body_state,
@@ -105,6 +106,9 @@ class EpisodeBatch:
     step it masks, from each simulated body's |H| = |I w| and |w| (``inertia``, ``w_true``),
     the commands that could take any of those plants past the rate limit; a body whose action
     is masked flies a coast instead, and ``shielded`` (B,) says which did in the last step.
+
+    ``episode_cost`` (B,) is each episode's cost so far: the sum of its steps' ``cost`` (the
+    info's, `info.INFO_SCALARS`), the count of its steps that passed the rate limit.
 
     Args:
         params: what the episodes are (validated).
@@ -178,6 +182,8 @@ class EpisodeBatch:
                 params.episode_duration,
             )
         self.shielded = np.zeros(b, dtype=bool)
+        # Each episode's cost so far: the sum of its steps' ``cost`` (`info.INFO_SCALARS`).
+        self.episode_cost = np.zeros(b)
         self._shield_cache: np.ndarray | None = None  # every body's mask until a step or reset
         self._everyone = np.arange(b)
 
@@ -324,6 +330,7 @@ class EpisodeBatch:
         self.fired[index] = 0
         self.flags[index] = False
         self.shielded[index] = False
+        self.episode_cost[index] = 0.0
         zeros = np.zeros(index.size)
         return StepOutput(obs, zeros, zeros.astype(bool), zeros.astype(bool))
 
@@ -397,6 +404,7 @@ class EpisodeBatch:
             for array, saved in held:
                 array[hold] = saved
             self.shielded[hold] = False
+        self.episode_cost += self.flags[:, FLAG_RATE_LIMIT]  # a held body's flags are its reset's
         return StepOutput(
             self.out.obs.copy(),
             self.out.reward.copy(),

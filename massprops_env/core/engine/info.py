@@ -47,6 +47,8 @@ INFO_SCALARS = (
     InfoScalar("jet_select_dropped", bool, "always"),
     InfoScalar("peak_rate_deg_s", float, "always"),
     InfoScalar("rate_limit_exceeded", bool, "always"),
+    InfoScalar("cost", float, "always"),
+    InfoScalar("cost_excess_deg_s", float, "always"),
     InfoScalar("eps_R", float, "com"),
     InfoScalar("compensated", bool, "compensate"),
     InfoScalar("information_retained", float, "compensate"),
@@ -55,7 +57,9 @@ INFO_SCALARS = (
     InfoScalar("_jets_allowed", int, "never"),
 )
 """The info's scalar entries, in the order of `info_scalars`' columns (the last, the jets
-the budget allows, feeds the action mask and is never an entry itself)."""
+the budget allows, feeds the action mask and is never an entry itself). ``cost`` is
+Safety-Gymnasium's cost signal: 1 on the step whose peak |w| passed the rate limit, else 0;
+``cost_excess_deg_s`` is by how much it passed, deg/s (0 when it did not)."""
 
 
 def _column(key: str) -> int:
@@ -71,6 +75,8 @@ INFO_FIRING_REFUSED = _column("firing_refused")
 INFO_JET_SELECT_DROPPED = _column("jet_select_dropped")
 INFO_PEAK_RATE = _column("peak_rate_deg_s")
 INFO_RATE_LIMIT_EXCEEDED = _column("rate_limit_exceeded")
+INFO_COST = _column("cost")
+INFO_COST_EXCESS = _column("cost_excess_deg_s")
 INFO_EPS_R = _column("eps_R")
 INFO_COMPENSATED = _column("compensated")
 INFO_RETAINED = _column("information_retained")
@@ -107,7 +113,14 @@ def info_scalars(state, index, out):
         row[INFO_FIRING_REFUSED] = 1.0 if flags[b, FLAG_REFUSED] else 0.0
         row[INFO_JET_SELECT_DROPPED] = 1.0 if flags[b, FLAG_DROPPED] else 0.0
         row[INFO_PEAK_RATE] = body.peak_rate[b] * RAD_TO_DEG
-        row[INFO_RATE_LIMIT_EXCEEDED] = 1.0 if flags[b, FLAG_RATE_LIMIT] else 0.0
+        violated = flags[b, FLAG_RATE_LIMIT]
+        row[INFO_RATE_LIMIT_EXCEEDED] = 1.0 if violated else 0.0
+        # The cost (Safety-Gymnasium's indicator) of the step that passed the limit, which
+        # ended the episode: its peak is the episode's, every earlier one was within it.
+        row[INFO_COST] = 1.0 if violated else 0.0
+        row[INFO_COST_EXCESS] = (
+            (body.peak_rate[b] - consts.rate_limit) * RAD_TO_DEG if violated else 0.0
+        )
         row[INFO_EPS_R] = estimates.eps[b, GROUP_COM]
         row[INFO_COMPENSATED] = 1.0 if estimates.status[b, STATUS_COMPENSATED] > 0.5 else 0.0
         row[INFO_RETAINED] = estimates.status[b, STATUS_RETAINED]
