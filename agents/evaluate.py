@@ -17,9 +17,12 @@ env i flying plant i mod K (`agents.rollout.evaluation_plants`). With the env's
 policy's rate-limit violations and, with the shield, how many of its actions the shield flew
 as coasts (``shielded_actions``, over all its episodes).
 
-Policies: a trained model (a .zip, or a run folder: its best_model.zip, else final_model.zip;
-the run's env config is used; an RLlib run folder or checkpoint from ``massprops train
---trainer rllib``, which needs the rllib extra), "single", "triple", "thrusting" (the
+Policies: a trained model (a stable-baselines3 .zip, or a run folder: its best_model.zip, else
+final_model.zip; the run's env config is used; an RLlib run folder or checkpoint from
+``massprops train --trainer rllib``, which needs the rllib extra), a TorchScript file (.pt or
+.ts: logits or actions of a float32 batch of observations), a Python callable
+``module:function`` or ``path/to/file.py:function`` (a batch of observations to a batch of
+actions; ``module:attribute`` for an object), "single", "triple", "thrusting" (the
 paper's maneuvers), "random", "coast", "openloop" (a CEM-optimized jet timeline from
 training plants; or the path of a saved plan .json), "greedy" (a model-based information
 planner), and for the information limit "oed" (the timeline optimized for the Cramér–Rao
@@ -27,7 +30,13 @@ bound), "greedy_crlb" (the planner scoring the Fisher information of the rates),
 "oed_posterior" (the timeline optimized for the posterior bound under calibration priors) and
 "greedy_posterior" (the planner scoring that posterior bound); and as references, "oracle",
 "oracle_crlb" and "oracle_posterior" (`agents.oracle`: each plant's own timeline, optimized on
-its true plant for the LSE's error, the Cramér–Rao bound and the posterior bound)."""
+its true plant for the LSE's error, the Cramér–Rao bound and the posterior bound).
+
+Policy files are loaded without unpickling (`agents.policy_files`): an SB3 model is rebuilt
+from plain information, its weights read as tensors only. What only a pickle could load (an
+RLlib checkpoint, VecNormalize statistics saved only as a pickle, a model zip whose
+architecture only its pickled fields give) is refused unless trusted: ``trust_pickle=True``,
+``massprops evaluate --trust-pickle``."""
 
 from __future__ import annotations
 
@@ -44,12 +53,22 @@ from typing import Any
 import numpy as np
 import yaml
 
+from agents.policy_files import (
+    TORCHSCRIPT_SUFFIXES,
+    callable_name,
+    check_sb3_file,
+    is_callable_spec,
+    load_callable_policy,
+    load_sb3_policy,
+    load_torchscript_policy,
+    refuse_pickle,
+    resolve_callable,
+)
 from agents.rllib_trainer import rllib_module_path
 from agents.rollout import (
     CoastPolicy,
     EpisodeResults,
     RandomPolicy,
-    SB3Policy,
     ScriptedPolicy,
     rollout,
 )
@@ -98,18 +117,27 @@ def parse_policy_list(text: str) -> list[str]:
 
 
 def check_policy_spec(spec: str) -> None:
-    """ValueError unless ``spec`` names a known policy or an existing model / plan file."""
+    """ValueError unless ``spec`` names a known policy, an existing model / plan / TorchScript
+    file, or a Python callable (``module:attribute``: its module is imported, its attribute
+    looked up)."""
     if spec in KNOWN_NAMES:
         return
+    if is_callable_spec(spec):
+        resolve_callable(spec)
+        return
     path = Path(spec)
-    looks_like_path = path.suffix in (".zip", ".json") or "/" in spec or path.exists()
+    suffixes = (".zip", ".json", *TORCHSCRIPT_SUFFIXES)
+    looks_like_path = path.suffix in suffixes or "/" in spec or path.exists()
     if not looks_like_path:
         raise ValueError(
             f"unknown policy {spec!r}; known: {', '.join(KNOWN_NAMES)}, or a model .zip / run "
-            "folder / openloop plan .json"
+            "folder / openloop plan .json / TorchScript .pt or .ts file, or a Python callable "
+            "module:function or path/to/file.py:function"
         )
     if not path.exists():
         raise ValueError(f"policy file {spec!r} does not exist")
+    if path.suffix in TORCHSCRIPT_SUFFIXES and not path.is_file():
+        raise ValueError(f"policy {spec!r}: a TorchScript file must be a file")
     if path.is_dir() and model_in_run(path) is None and rllib_module_path(path) is None:
         raise ValueError(
             f"run folder {spec!r} holds no best_model.zip or final_model.zip (nor an RLlib "
@@ -126,10 +154,14 @@ def model_in_run(folder: Path) -> Path | None:
 
 def run_env_config(spec: str) -> tuple[str, dict[str, Any]] | None:
     """(env_id, env_kwargs) a trained model was trained with, if its run folder says."""
+    if spec in KNOWN_NAMES or is_callable_spec(spec):
+        return None
     path = Path(spec)
+    if not (path.is_dir() or path.suffix == ".zip"):  # only a model has a run folder
+        return None
     folder = path if path.is_dir() else path.parent
     config = folder / "config.yaml"
-    if path.suffix == ".json" or not config.exists():
+    if not config.exists():
         return None
     data = yaml.safe_load(config.read_text())
     return data["env_id"], data["env_kwargs"]
@@ -138,14 +170,18 @@ def run_env_config(spec: str) -> tuple[str, dict[str, Any]] | None:
 def policy_name(spec: str) -> str:
     if spec in KNOWN_NAMES:
         return spec
+    if is_callable_spec(spec):
+        return callable_name(spec)
     path = Path(spec)
     if path.suffix == ".json":
         return f"openloop:{path.stem}"
     return path.name if path.is_dir() else path.stem
 
 
-def make_policy(spec: str, env_id: str, env_kwargs: dict[str, Any]):
-    """The policy object for ``spec`` (see the module docstring)."""
+def make_policy(spec: str, env_id: str, env_kwargs: dict[str, Any], *, trust_pickle: bool = False):
+    """The policy object for ``spec`` (see the module docstring). ``trust_pickle``: also load
+    what only unpickling can (`agents.policy_files`); without it such a file is refused with
+    `agents.policy_files.UntrustedPickleError`, a ValueError naming it."""
     check_policy_spec(spec)
     if spec in SCRIPTED:
         return ScriptedPolicy(spec)
@@ -153,7 +189,11 @@ def make_policy(spec: str, env_id: str, env_kwargs: dict[str, Any]):
         return RandomPolicy(seed=0)
     if spec == "coast":
         return CoastPolicy()
+    if is_callable_spec(spec):
+        return load_callable_policy(spec, env_id, env_kwargs, name=policy_name(spec))
     path = Path(spec)
+    if path.suffix in TORCHSCRIPT_SUFFIXES:
+        return load_torchscript_policy(path, env_id, env_kwargs, name=policy_name(spec))
     if spec in PLANNERS or path.suffix == ".json":
         from agents.baselines import make_baseline
 
@@ -161,23 +201,36 @@ def make_policy(spec: str, env_id: str, env_kwargs: dict[str, Any]):
             return make_baseline(spec, env_id, env_kwargs)
         return make_baseline("openloop", env_id, env_kwargs, plan_path=path)
     if path.is_dir() and model_in_run(path) is None:
+        check_rllib_trust(path, trust_pickle)
         from agents.rllib_trainer import load_rllib_policy
 
         return load_rllib_policy(path, policy_name(spec))
-    from stable_baselines3 import PPO
-
     model_path = model_in_run(path) if path.is_dir() else path
-    model = PPO.load(model_path, device="cpu")
-    obs_rms = None
-    stats = model_path.parent / (
-        "best_vecnormalize.pkl" if model_path.name == "best_model.zip" else "vecnormalize.pkl"
-    )
-    if stats.exists():
-        import pickle
+    return load_sb3_policy(model_path, env_id, env_kwargs, trust_pickle, name=policy_name(spec))
 
-        with stats.open("rb") as handle:
-            obs_rms = pickle.load(handle).obs_rms
-    return SB3Policy(model, name=policy_name(spec), obs_rms=obs_rms)
+
+def check_rllib_trust(path: Path, trust_pickle: bool) -> None:
+    """`agents.policy_files.UntrustedPickleError` for an RLlib checkpoint not trusted."""
+    if not trust_pickle:
+        refuse_pickle(path, "an RLlib checkpoint, whose module state and constructor are pickles")
+
+
+def check_policy_loads(
+    spec: str, env_id: str, env_kwargs: dict[str, Any], trust_pickle: bool = False
+) -> None:
+    """The errors loading ``spec``'s file would raise, before any policy flies: a model or
+    statistics only a pickle could load (not trusted), a TorchScript file that does not take
+    the env's observations. Reads no pickle; builds no SB3 model."""
+    if spec in KNOWN_NAMES or is_callable_spec(spec):
+        return
+    path = Path(spec)
+    if path.suffix in TORCHSCRIPT_SUFFIXES:
+        load_torchscript_policy(path, env_id, env_kwargs)
+    elif path.is_dir() and model_in_run(path) is None:
+        check_rllib_trust(path, trust_pickle)
+    elif path.suffix == ".zip" or path.is_dir():
+        model_path = model_in_run(path) if path.is_dir() else path
+        check_sb3_file(model_path, env_id, env_kwargs, trust_pickle)
 
 
 @dataclass(frozen=True, eq=False)
@@ -222,6 +275,7 @@ def _evaluate_one(
     threads: int | None,
     estimators: tuple[str, ...] = (),
     priors: str | None = None,
+    trust_pickle: bool = False,
 ):
     from massprops_env.vector_env import SaferVectorEnv
 
@@ -236,7 +290,7 @@ def _evaluate_one(
     if estimators:  # the same episodes, recorded, with their bounds
         rollout_kwargs.update(record_episode=True, track_information=True)
     env = SaferVectorEnv(autoreset_mode="SameStep", num_envs=count, **rollout_kwargs)
-    policy = make_policy(spec, env_id, env_kwargs)
+    policy = make_policy(spec, env_id, env_kwargs, trust_pickle=trust_pickle)
     results = rollout(policy, env, seed=start)
     estimates = None
     if estimators:
@@ -260,6 +314,7 @@ def evaluate_policies(
     ray_address: str | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     priors: str | None = None,
+    trust_pickle: bool = False,
 ) -> dict[str, PolicyResult]:
     """Evaluate every spec (plus the triple spin-up) on the same plants; by name, in order.
 
@@ -269,7 +324,9 @@ def evaluate_policies(
     policy instead. Either way each policy runs with one thread, so the numbers are the
     same digit for digit. ``progress``: called as ``progress(done, total, name)`` before the
     first policy and after each one finishes. ``priors``: the calibrated estimators' (``map``'s)
-    priors, an error preset's name, whatever the world; None: the world's own bounds."""
+    priors, an error preset's name, whatever the world; None: the world's own bounds.
+    ``trust_pickle``: also load policy files only unpickling can (`make_policy`); without it
+    such a file is refused before any policy flies (`check_policy_loads`)."""
     specs = list(dict.fromkeys([*specs, REFERENCE] if REFERENCE not in specs else specs))
     names = [policy_name(spec) for spec in specs]
     twice = sorted({name for name in names if names.count(name) > 1})
@@ -289,6 +346,8 @@ def evaluate_policies(
                 "evaluation's; evaluate it on its own env (omit --env-id / --env-config / "
                 "--env-kwarg)"
             )
+    for spec in specs:  # a file that cannot load is named before any policy flies
+        check_policy_loads(spec, env_id, env_kwargs, trust_pickle)
     if set(specs) & set(ORACLES):  # a world the oracle cannot fly is named before any work
         from agents.openloop import resolve_env_kwargs
         from agents.oracle import check_oracle_world
@@ -300,7 +359,7 @@ def evaluate_policies(
         from agents.estimators import resolve_priors
 
         resolve_priors(priors)  # an unknown preset is named before any policy flies
-    arguments = [(s, env_id, env_kwargs, seeds, 1, estimators, priors) for s in specs]
+    arguments = [(s, env_id, env_kwargs, seeds, 1, estimators, priors, trust_pickle) for s in specs]
     if ray_address is not None:
         done = _evaluate_on_ray(arguments, ray_address, report)
     elif processes > 1:
@@ -315,7 +374,8 @@ def evaluate_policies(
     else:
         done = []
         for spec in specs:
-            done.append(_evaluate_one(spec, env_id, env_kwargs, seeds, None, estimators, priors))
+            serial = (spec, env_id, env_kwargs, seeds, None, estimators, priors, trust_pickle)
+            done.append(_evaluate_one(*serial))
             report(len(done), len(specs), done[-1].name)
     return {result.name: result for result in done}
 
@@ -734,6 +794,7 @@ def evaluate_and_report(
     ray_address: str | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     priors: str | None = None,
+    trust_pickle: bool = False,
 ) -> dict[str, Any]:
     """Evaluate (`evaluate_policies`) and write the outputs into ``out_dir`` if given
     (`write_outputs`); returns the summary (`summarize`; `format_table` renders it)."""
@@ -747,6 +808,7 @@ def evaluate_and_report(
         ray_address=ray_address,
         progress=progress,
         priors=priors,
+        trust_pickle=trust_pickle,
     )
     summary = summarize(results, env_id, seeds)
     if out_dir is not None:

@@ -76,14 +76,23 @@ class RandomPolicy:
 
 
 class SB3Policy:
-    """A trained stable-baselines3 model (deterministic actions), with its VecNormalize
-    observation statistics if it was trained with them."""
+    """A trained stable-baselines3 model or policy (anything with SB3's ``predict``;
+    deterministic actions), with its VecNormalize observation statistics (``obs_rms``: mean
+    and var; ``clip_obs``, ``epsilon`` as VecNormalize's) if it was trained with them."""
 
-    def __init__(self, model: Any, name: str = "ppo", obs_rms: Any = None, clip_obs: float = 10.0):
+    def __init__(
+        self,
+        model: Any,
+        name: str = "ppo",
+        obs_rms: Any = None,
+        clip_obs: float = 10.0,
+        epsilon: float = 1e-8,
+    ):
         self.model = model
         self.name = name
         self.obs_rms = obs_rms
         self.clip_obs = clip_obs
+        self.epsilon = epsilon
 
     def reset(self, env):
         pass
@@ -91,7 +100,7 @@ class SB3Policy:
     def act(self, obs, env):
         if self.obs_rms is not None:
             obs = np.clip(
-                (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + 1e-8),
+                (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon),
                 -self.clip_obs,
                 self.clip_obs,
             ).astype(np.float32)

@@ -41,7 +41,11 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument(
         "policies",
         nargs="+",
-        help=f"{', '.join(KNOWN_NAMES)}, a model .zip or run folder, or an openloop plan .json",
+        help=f"{', '.join(KNOWN_NAMES)}; a stable-baselines3 model .zip or run folder (an RLlib "
+        "run folder needs --trust-pickle); an openloop plan .json; a TorchScript .pt or .ts file "
+        "(float32 observations (N, obs_dim) to logits or actions); or a Python callable "
+        "module:function or path/to/file.py:function (a batch of observations to a batch of "
+        "actions; module:attribute for an object with reset and act)",
     )
     add_env_arguments(parser, "the trained model's, else the inertia env")
     add_plant_arguments(parser)
@@ -58,6 +62,15 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         "Cramér-Rao bounds (default: the env's own LSE only)",
     )
     add_priors(parser)
+    parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="also load the policy files only unpickling can load: RLlib checkpoints, "
+        "VecNormalize statistics saved only as a .pkl, SB3 model zips whose architecture only "
+        "their pickled fields give (loaded by SB3 itself). Unpickling runs whatever code a file "
+        "carries: give it only for files you trust (the runs massprops train writes with SB3 "
+        "load without it)",
+    )
     add_quiet(parser)
     return parser
 
@@ -99,6 +112,7 @@ def main(argv: list[str] | None = None, prog: str = "massprops evaluate") -> int
                 ray_address=ray_address,
                 progress=progress,
                 priors=args.priors,
+                trust_pickle=args.trust_pickle,
             )
     except ValueError as error:
         parser.error(str(error))

@@ -201,6 +201,8 @@ def main(argv: list[str] | None = None, prog: str = "massprops train") -> int:
                 out_dir=run_dir / "evaluation",
                 processes=args.processes,
                 progress=progress,
+                # the run this command just wrote: an RLlib checkpoint is a pickle, but ours
+                trust_pickle=args.trainer == "rllib",
             )
         print(format_table(evaluation))
         folder = run_dir / "evaluation"

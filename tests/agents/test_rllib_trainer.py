@@ -142,7 +142,7 @@ def test_rllib_trains_the_registered_env_and_evaluate_loads_its_checkpoint(tmp_p
     # the validation scored best: the same median error.
     out = tmp_path / "evaluation.json"
     monkeypatch.chdir(tmp_path)  # a relative path, as a user types it
-    assert evaluate_main(["run", "--seeds", "500000:4", "--json", str(out)]) == 0
+    assert evaluate_main(["run", "--seeds", "500000:4", "--json", str(out), "--trust-pickle"]) == 0
     evaluated = json.loads(out.read_text())["policies"]["run"]["eps_I_median"]
     best = int(np.argmin(history["score"]))
     assert evaluated == pytest.approx(history["eps_I_median"][best], rel=1e-12)
