@@ -119,6 +119,46 @@ class EvalParams:
         _check_numbers(self)
 
 
+LAGRANGIAN_KEYS = ("cost_limit", "multiplier_lr", "initial_multiplier")
+"""The keys of a training config's ``lagrangian`` section, all required."""
+
+
+@dataclass(frozen=True)
+class LagrangianSettings:
+    """The ``lagrangian`` section: PPO-Lagrangian on the env's ``info["cost"]``
+    (`agents.lagrangian`).
+
+    Attributes:
+        cost_limit: the largest mean episode cost allowed, in [0, 1]: an episode's cost is 0,
+            or 1 if the rate limit ended it, so this is the rate of violating episodes.
+        multiplier_lr: the dual ascent's step: the multiplier moves by this times (a
+            rollout's mean episode cost - ``cost_limit``) after every rollout (> 0; in reward
+            units per unit of cost).
+        initial_multiplier: the multiplier of the first rollout (>= 0; in reward units per
+            unit of cost).
+    """
+
+    cost_limit: float
+    multiplier_lr: float
+    initial_multiplier: float
+
+    def __post_init__(self) -> None:
+        _check_numbers(self)
+        _require(
+            0 <= self.cost_limit <= 1,
+            "cost_limit",
+            self.cost_limit,
+            "must lie in [0, 1] (an episode's cost is 0 or 1)",
+        )
+        _require(self.multiplier_lr > 0, "multiplier_lr", self.multiplier_lr, "must be positive")
+        _require(
+            self.initial_multiplier >= 0,
+            "initial_multiplier",
+            self.initial_multiplier,
+            "must be non-negative",
+        )
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """A PPO training run.
@@ -149,6 +189,8 @@ class TrainConfig:
         time_limit_minutes: stop training after this much wall time even if fewer than
             ``total_timesteps`` steps were taken (0: no limit); the run is then finished as
             usual (final validation, final model, summary).
+        lagrangian: PPO-Lagrangian on the env's cost (`LagrangianSettings`,
+            `agents.lagrangian`); None (the section left out): plain PPO on the reward.
     """
 
     env_id: str
@@ -165,9 +207,16 @@ class TrainConfig:
     torch_threads: int = 1
     env_threads: int = 1
     time_limit_minutes: float = 0.0
+    lagrangian: LagrangianSettings | None = None
 
     def __post_init__(self) -> None:
         _check_numbers(self)
+        _require(
+            self.lagrangian is None or isinstance(self.lagrangian, LagrangianSettings),
+            "lagrangian",
+            self.lagrangian,
+            "must be a LagrangianSettings or None",
+        )
         _require(self.n_envs >= 1, "n_envs", self.n_envs, "must be at least 1")
         _require(
             self.env_seeding in ENV_SEEDINGS,
@@ -191,6 +240,8 @@ class TrainConfig:
         """YAML-friendly form (what the run folder freezes)."""
         out = dataclasses.asdict(self)
         out["ppo"]["net_arch"] = list(self.ppo.net_arch)
+        if self.lagrangian is None:  # a plain run's frozen config has no such section
+            del out["lagrangian"]
         return out
 
 
@@ -212,6 +263,24 @@ def _section(cls, data: Any, name: str):
     return cls(**data)
 
 
+def _lagrangian_section(data: Any) -> LagrangianSettings | None:
+    """The ``lagrangian`` section (None when left out or null); every key is required."""
+    if data is None:
+        return None
+    if not isinstance(data, dict):
+        raise ValueError(f"lagrangian must be a mapping, got {data!r}")
+    check_keys(data, set(LAGRANGIAN_KEYS), "key in lagrangian")
+    missing = [key for key in LAGRANGIAN_KEYS if key not in data]
+    if missing:
+        raise ValueError(
+            f"lagrangian: missing key {missing[0]!r} (it needs {', '.join(LAGRANGIAN_KEYS)})"
+        )
+    try:
+        return LagrangianSettings(**data)
+    except ValueError as error:
+        raise ValueError(f"lagrangian: {error}") from None
+
+
 def parse_train_config(data: dict[str, Any], source: str = "config") -> TrainConfig:
     """Validate a training mapping (as read from YAML)."""
     top = {f.name for f in fields(TrainConfig)}
@@ -220,12 +289,14 @@ def parse_train_config(data: dict[str, Any], source: str = "config") -> TrainCon
         env_id, env_kwargs = env_section(
             {k: data[k] for k in ("env_id", "env_kwargs") if k in data}, source
         )
-        rest = {k: v for k, v in data.items() if k not in ("env_id", "env_kwargs", "ppo", "eval")}
+        sections = ("env_id", "env_kwargs", "ppo", "eval", "lagrangian")
+        rest = {k: v for k, v in data.items() if k not in sections}
         return TrainConfig(
             env_id=env_id,
             env_kwargs=env_kwargs,
             ppo=_section(PPOParams, data.get("ppo"), "ppo"),
             eval=_section(EvalParams, data.get("eval"), "eval"),
+            lagrangian=_lagrangian_section(data.get("lagrangian")),
             **rest,
         )
     except ValueError as error:

@@ -105,6 +105,10 @@ def algorithm_config(config: TrainConfig, env_runners: int = 0):
             "time_limit_terminal=True: RLlib's env runner bootstraps a truncated episode "
             "itself; set it to false for --trainer rllib"
         )
+    if config.lagrangian is not None:
+        raise ValueError(
+            "lagrangian: PPO-Lagrangian is an SB3 callback; not supported by --trainer rllib"
+        )
     if config.ppo.target_kl > 0:
         raise ValueError(
             f"ppo.target_kl={config.ppo.target_kl}: SB3's KL early stopping has no RLlib "

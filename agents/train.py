@@ -3,7 +3,10 @@ behind ``massprops train`` (``massprops.commands.train``).
 
 The whole wrapper stack, in one place (`build_training_env`):
 
-    SaferVectorEnv(N)  ->  SaferSB3VecEnv  ->  VecMonitor  [->  VecNormalize(obs)]
+    SaferVectorEnv(N)  ->  SaferSB3VecEnv  ->  VecMonitor  [->  LagrangianVecEnv]
+        [->  VecNormalize(obs)]
+
+(`agents.lagrangian.LagrangianVecEnv` only with a ``lagrangian`` config section: PPO-Lagrangian.)
 
 A run folder holds the frozen config (config.yaml), the exact command (command.txt), the
 manifest (massprops.json), the final and best models, periodic checkpoints, TensorBoard logs,
@@ -26,6 +29,7 @@ import numpy as np
 import yaml
 
 from agents.config import ENV_SEEDINGS, TrainConfig, set_threads
+from agents.policy_files import save_observation_statistics
 from agents.run_folder import check_folder_command, portable_path, write_manifest
 from agents.validation import write_training_curve
 
@@ -83,15 +87,20 @@ def build_training_env(config: TrainConfig, n_envs: int | None = None, seed: int
     from massprops_env.sb3 import make_sb3_vec_env
 
     # PPO reads no env info beyond terminal_observation and TimeLimit.truncated (always
-    # there): copying the rest into 16 dicts a step would only cost time.
+    # there): copying the rest into 16 dicts a step would only cost time. PPO-Lagrangian
+    # reads the step's cost too.
     venv = make_sb3_vec_env(
         config.env_id,
         n_envs or config.n_envs,
-        info_keys=(),
+        info_keys=() if config.lagrangian is None else ("cost",),
         time_limit_terminal=config.time_limit_terminal,
         **config.env_kwargs,
     )
     venv = VecMonitor(venv)
+    if config.lagrangian is not None:  # above VecMonitor: it logs the unpenalized returns
+        from agents.lagrangian import LagrangianVecEnv
+
+        venv = LagrangianVecEnv(venv, config.lagrangian.initial_multiplier)
     seed_training_env(venv, config if seed is None else _with_seed(config, seed))
     return venv
 
@@ -146,6 +155,7 @@ def make_validation_callback(
                 self.model.save(run_dir / "best_model.zip")
                 if vecnormalize is not None:
                     vecnormalize.save(str(run_dir / "best_vecnormalize.pkl"))
+                    save_observation_statistics(vecnormalize, run_dir / "best_vecnormalize.npz")
             if on_evaluation is not None:
                 returns = [e["r"] for e in self.model.ep_info_buffer or []]
                 on_evaluation(
@@ -196,7 +206,8 @@ def train(
     """Train PPO as ``config`` says into ``run_dir``; returns the run's summary (also in
     summary.json): timesteps, wall_seconds, steps_per_second, stopped_by_time_limit,
     best_validation_score, resumed_from_timesteps (0 for a fresh run), the training envs'
-    seeds (env_seeding, training_env_seeds) and the final model's path.
+    seeds (env_seeding, training_env_seeds) and the final model's path; with a
+    ``lagrangian`` section also the final Lagrange multiplier (lagrange_multiplier).
 
     ``resume``: a model .zip or a run folder (its final model, else its newest checkpoint) to
     continue from; the validation history and best model of that folder carry over, and the
@@ -229,6 +240,9 @@ def train(
     validation = make_validation_callback(config, run_dir, vecnormalize, evaluated, validator)
     callbacks = [validation] if reporter is None else [validation, reporter]
     callbacks += _stopping_and_checkpoint_callbacks(config, run_dir)
+    lagrangian = _lagrangian_callback(config)  # None for plain PPO
+    if lagrangian is not None:
+        callbacks.append(lagrangian)
     start = time.perf_counter()
     model.learn(
         total_timesteps=remaining,
@@ -242,6 +256,7 @@ def train(
     model.save(run_dir / "final_model.zip")
     if vecnormalize is not None:
         vecnormalize.save(str(run_dir / "vecnormalize.pkl"))
+        save_observation_statistics(vecnormalize, run_dir / "vecnormalize.npz")  # no pickle
     write_training_curve(run_dir, config)
     summary = {
         "timesteps": int(model.num_timesteps),
@@ -253,6 +268,8 @@ def train(
         "env_seeding": config.env_seeding,
         "training_env_seeds": env_seeds,
     }
+    if lagrangian is not None:
+        summary["lagrange_multiplier"] = lagrangian.multiplier
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     venv.close()
     return {**summary, "final_model": str(run_dir / "final_model.zip")}
@@ -333,6 +350,16 @@ def _stopping_and_checkpoint_callbacks(config: TrainConfig, run_dir: Path) -> li
     return callbacks
 
 
+def _lagrangian_callback(config: TrainConfig):
+    """PPO-Lagrangian's dual ascent (`agents.lagrangian.LagrangianCallback`) if the config
+    has a ``lagrangian`` section, else None."""
+    if config.lagrangian is None:
+        return None
+    from agents.lagrangian import LagrangianCallback
+
+    return LagrangianCallback(config.lagrangian)
+
+
 def _carry_over_validation(validator, source: Path, run_dir: Path, timesteps: int) -> None:
     """A resumed run keeps the validations of the run it continues (those up to its model's
     ``timesteps``) and, in a new folder, that run's best model, so that the best is still
@@ -359,7 +386,7 @@ def _carry_over_validation(validator, source: Path, run_dir: Path, timesteps: in
     # The source's best model is this score's only if no later validation beat it.
     best_is_kept = np.min(scores[keep]) <= np.min(scores)
     if source.resolve() != run_dir.resolve() and best_is_kept:
-        for name in ("best_model.zip", "best_vecnormalize.pkl"):
+        for name in ("best_model.zip", "best_vecnormalize.pkl", "best_vecnormalize.npz"):
             if (source / name).exists():
                 shutil.copyfile(source / name, run_dir / name)
 

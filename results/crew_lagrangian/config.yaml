@@ -1,0 +1,78 @@
+env_id: MassProps/SaferInertiaCrew-v0
+env_kwargs:
+  estimate_com: false
+  episode_duration: 60.0
+  decision_interval: 1.0
+  action_mode: discrete
+  jet_budget: 30.0
+  rate_limit_deg_s: 60.0
+  rate_limit_penalty: 0.0
+  plant: population
+  moment_spread: 0.1
+  axis_tilt_deg: 10.0
+  com_offset_m: 0.02
+  population_spread: 1.0
+  rate_shield: false
+  estimator: lse
+  observe_estimator: true
+  reward_mode: crlb
+  track_information: false
+  priors: null
+  record_episode: false
+  gyro_noise_deg_s: 0.1
+  gyro_bias_deg_s:
+  - 0.0
+  - 0.0
+  - 0.0
+  gyro_rate_hz: 50.0
+  n_substeps: 1
+  cond_weight: 0.5
+  error_weight: 1.0
+  propellant_cost: 0.0
+  log10_cond_cap: 8.0
+  error_floor_percent: 0.001
+  error_cap_percent: 100.0
+  thrust_error: 0.0
+  jet_misalignment_deg: 0.0
+  gyro_bias_range_deg_s: 0.0
+  gyro_scale_error: 0.0
+  gyro_misalignment_deg: 0.0
+  gyro_quantization_deg_s: 0.0
+  gravity_gradient_torque_nm: 0.0
+  aero_torque_nm: 0.0
+  solar_torque_nm: 0.0
+n_envs: 128
+total_timesteps: 6000000
+seed: 0
+env_seeding: sequence
+ppo:
+  learning_rate: 0.001
+  learning_rate_schedule: linear
+  n_steps: 64
+  batch_size: 2048
+  n_epochs: 4
+  gamma: 1.0
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.003
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  target_kl: 0.0
+  net_arch:
+  - 128
+  - 128
+  activation_fn: tanh
+eval:
+  freq: 250000
+  n_episodes: 200
+  seed: 500000
+checkpoint_freq: 1000000
+normalize_observations: false
+time_limit_terminal: true
+torch_threads: 1
+env_threads: 1
+time_limit_minutes: 0.0
+lagrangian:
+  cost_limit: 0.01
+  multiplier_lr: 1.0
+  initial_multiplier: 1.0
