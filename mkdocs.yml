@@ -91,12 +91,15 @@ plugins:
 nav:
   - Home: index.md
   - The environment: environment.md
+  - The registered worlds: environments.md
   - Reproducing the paper: reproduction.md
   - The information limit: information-limit.md
   - Realism: realism.md
   - Results: results.md
+  - Leaderboard: leaderboard.md
   - Training that converges: training.md
   - Scaling out: scaling.md
+  - Datasets for offline RL: datasets.md
   - Performance: performance.md
   - Command line: cli.md
   - Development: development.md

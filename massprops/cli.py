@@ -22,6 +22,8 @@ SUBCOMMANDS = {
     "sweep": "training points x seeds on Ray Tune, from a sweep YAML (resumable)",
     "reproduce": "reproduce the paper's cases 1-4 and 7 (Tables 3-5) and its figures",
     "bench": "measure the env, vector-env, estimator and PPO speed against the targets",
+    "benchmark": "score cards of policies in the registered worlds, and the leaderboard",
+    "dataset": "a policy's episodes in a registered world as a Minari dataset (offline RL)",
 }
 """Every subcommand (the module ``massprops.commands.<name>``) and its help line."""
 
