@@ -46,6 +46,18 @@ SMOKE_MODULES = frozenset(
 TESTS = Path(__file__).resolve().parent
 
 
+@pytest.fixture
+def one_torch_thread():
+    """One torch thread, as the evaluation's workers use: tiny matrices on a shared machine
+    only lose time to a second one."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.fixture(scope="module")
 def tiny_plan():
     """An open-loop plan for the inertia env from `TINY_OPENLOOP` settings (seed 3)."""

@@ -2,9 +2,7 @@
 unless trusted; external policies (Python callables, TorchScript files) fly through the Policy
 protocol with their actions checked."""
 
-import base64
 import json
-import pickle
 import shutil
 import zipfile
 from pathlib import Path
@@ -35,10 +33,10 @@ from agents.rollout import rollout
 from massprops_env.config import ENV_DEFAULTS, INERTIA_ENV_ID
 from massprops_env.policies import ELAPSED_INDEX
 from tests.helpers import HELD_OUT, evaluation_env
+from tests.policy_traps import RUN, WriteMarker, crafted_zip, run_with_pickled_statistics
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"
-RUN = RESULTS / "population_large_batch"
 INERTIA = ENV_DEFAULTS[INERTIA_ENV_ID].as_kwargs()
 COMMITTED_SB3_RUNS = sorted(
     p.parent for p in RESULTS.rglob("config.yaml") if model_in_run(p.parent) is not None
@@ -58,14 +56,7 @@ def _observations(env_id: str, env_kwargs: dict, count: int = 64) -> np.ndarray:
     return batch.astype(np.float32)
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One torch thread, as the evaluation's workers use: tiny matrices on a shared machine
-    only lose time to a second one."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 # ---------------------------------------------------------------- committed runs, plain loads
@@ -129,53 +120,6 @@ def test_a_model_moved_out_of_its_run_loads_from_its_readable_fields(tmp_path):
     # ... but not on an env whose observations it was not trained on
     with pytest.raises(ValueError, match=r"trained on observations of shape \(21,\)"):
         make_policy(str(moved), INERTIA_ENV_ID, INERTIA)
-
-
-# ---------------------------------------------------------------- booby traps
-
-
-class _WriteMarker:
-    """Unpickled, this writes ``marker``: what a crafted file's pickle could do instead."""
-
-    def __init__(self, marker: Path):
-        self.marker = marker
-
-    def __reduce__(self):
-        return (Path.write_text, (Path(self.marker), "unpickled"))
-
-
-def _trap(marker: Path) -> str:
-    return base64.b64encode(pickle.dumps(_WriteMarker(marker))).decode()
-
-
-def crafted_zip(path: Path, marker: Path, readable_class: bool = False) -> Path:
-    """The committed model with its policy class and kwargs replaced by pickles that write
-    ``marker`` when unpickled (``readable_class``: SB3's readable fields of the class kept)."""
-    with zipfile.ZipFile(RUN / "best_model.zip") as archive:
-        entries = {name: archive.read(name) for name in archive.namelist()}
-    data = json.loads(entries["data"])
-    policy_class = {":type:": "<class 'abc.ABCMeta'>", ":serialized:": _trap(marker)}
-    if readable_class:
-        policy_class.update({k: v for k, v in data["policy_class"].items() if k[0] != ":"})
-    else:
-        policy_class["__module__"] = "booby.trap"
-    data["policy_class"] = policy_class
-    data["policy_kwargs"] = {":type:": "<class 'dict'>", ":serialized:": _trap(marker)}
-    entries["data"] = json.dumps(data).encode()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(path, "w") as archive:
-        for name, content in entries.items():
-            archive.writestr(name, content)
-    return path
-
-
-def run_with_pickled_statistics(folder: Path, marker: Path) -> Path:
-    """A copy of the committed run whose best model's VecNormalize pickle writes ``marker``."""
-    folder.mkdir(parents=True)
-    for name in ("config.yaml", "best_model.zip"):
-        shutil.copyfile(RUN / name, folder / name)
-    (folder / "best_vecnormalize.pkl").write_bytes(pickle.dumps(_WriteMarker(marker)))
-    return folder
 
 
 def test_the_traps_are_real(tmp_path):
@@ -405,7 +349,7 @@ def test_a_torchscript_file_with_the_wrong_input_size_is_named_when_made(tmp_pat
 def test_a_torch_save_pickle_is_no_torchscript_and_is_not_unpickled(tmp_path):
     marker = tmp_path / "marker"
     path = tmp_path / "pickled.pt"
-    torch.save(_WriteMarker(marker), path)
+    torch.save(WriteMarker(marker), path)
     with pytest.raises(ValueError, match="not a TorchScript file"):
         make_policy(str(path), INERTIA_ENV_ID, INERTIA)
     assert not marker.exists()

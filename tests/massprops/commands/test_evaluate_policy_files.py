@@ -13,18 +13,10 @@ import torch
 
 from massprops.commands.evaluate import main
 from massprops_env.config import INERTIA_ENV_ID
-from tests.agents.test_policy_files import RUN, crafted_zip, run_with_pickled_statistics
 from tests.helpers import HELD_OUT, evaluation_env
+from tests.policy_traps import RUN, crafted_zip, run_with_pickled_statistics
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One torch thread, as the evaluation's workers use: tiny matrices on a shared machine
-    only lose time to a second one."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _refused(argv: list[str], capsys) -> str:
