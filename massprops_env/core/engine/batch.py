@@ -108,7 +108,8 @@ class EpisodeBatch:
     is masked flies a coast instead, and ``shielded`` (B,) says which did in the last step.
 
     ``episode_cost`` (B,) is each episode's cost so far: the sum of its steps' ``cost`` (the
-    info's, `info.INFO_SCALARS`), the count of its steps that passed the rate limit.
+    info's, `info.INFO_SCALARS`). Passing the rate limit ends an episode, so that sum is the
+    last step's cost, read from its flags rather than kept.
 
     Args:
         params: what the episodes are (validated).
@@ -182,8 +183,6 @@ class EpisodeBatch:
                 params.episode_duration,
             )
         self.shielded = np.zeros(b, dtype=bool)
-        # Each episode's cost so far: the sum of its steps' ``cost`` (`info.INFO_SCALARS`).
-        self.episode_cost = np.zeros(b)
         self._shield_cache: np.ndarray | None = None  # every body's mask until a step or reset
         self._everyone = np.arange(b)
 
@@ -330,7 +329,6 @@ class EpisodeBatch:
         self.fired[index] = 0
         self.flags[index] = False
         self.shielded[index] = False
-        self.episode_cost[index] = 0.0
         zeros = np.zeros(index.size)
         return StepOutput(obs, zeros, zeros.astype(bool), zeros.astype(bool))
 
@@ -404,13 +402,18 @@ class EpisodeBatch:
             for array, saved in held:
                 array[hold] = saved
             self.shielded[hold] = False
-        self.episode_cost += self.flags[:, FLAG_RATE_LIMIT]  # a held body's flags are its reset's
         return StepOutput(
             self.out.obs.copy(),
             self.out.reward.copy(),
             self.flags[:, 0].copy(),
             self.flags[:, 1].copy(),
         )
+
+    @property
+    def episode_cost(self) -> np.ndarray:
+        """Each episode's cost so far (B,): 1 if its last step passed the rate limit, which
+        ended it, else 0 (a reset or held body's flags are clear)."""
+        return self.flags[:, FLAG_RATE_LIMIT].astype(float)
 
     def kernel_groups(self) -> KernelGroups:
         """The groups the compiled step takes (`kernel.step_chunk`): the `state.KernelGroups`
