@@ -207,58 +207,6 @@ def _add_correction(w, z, g, q, corr, settings, layout):
             corr[6 + l, 6 + m] += s * (q[l, m] + half * half * acc)
 
 
-@njit(cache=True, inline="always")
-def _interval_coefficients(g, moment, force, k, estimate_com):
-    """Interval k's G into ``g`` (nL, 3): [F x; M^T] (nL = 4) or [M^T] (nL = 1), so that L
-    increments by (dt/2) G (w_prev + w) over it."""
-    if estimate_com:
-        g[0, 0], g[0, 1], g[0, 2] = 0.0, -force[k, 2], force[k, 1]
-        g[1, 0], g[1, 1], g[1, 2] = force[k, 2], 0.0, -force[k, 0]
-        g[2, 0], g[2, 1], g[2, 2] = -force[k, 1], force[k, 0], 0.0
-        g[3, 0], g[3, 1], g[3, 2] = moment[k, 0], moment[k, 1], moment[k, 2]
-    else:
-        g[0, 0], g[0, 1], g[0, 2] = moment[k, 0], moment[k, 1], moment[k, 2]
-
-
-@njit(cache=True, inline="always")
-def _advance_noise_products(g, g_prev, q, half):
-    """Q += (dt/2)^2 (G_prev + G)(G_prev + G)^T (sample k-1's coefficient in L is
-    (dt/2) (G_{k-1} + G_k)), then G_prev = G."""
-    n_lin = g.shape[0]
-    for l in range(n_lin):
-        for c2 in range(n_lin):
-            acc = 0.0
-            for c in range(3):
-                acc += (g_prev[l, c] + g[l, c]) * (g_prev[c2, c] + g[c2, c])
-            q[l, c2] += half * half * acc
-    for l in range(n_lin):
-        for c in range(3):
-            g_prev[l, c] = g[l, c]
-
-
-@njit(cache=True, inline="always")
-def _full_row(z, w0, w1, w2, lin):
-    """The full row z = [chi(w), L] into ``z`` (P+1,)."""
-    z[0], z[1], z[2] = 0.5 * w0 * w0, 0.5 * w1 * w1, 0.5 * w2 * w2
-    z[3], z[4], z[5] = w0 * w1, w0 * w2, w1 * w2
-    for l in range(lin.shape[0]):
-        z[6 + l] = lin[l]
-
-
-@njit(cache=True, inline="always")
-def _reduce_row(z, layout, known, reduced, m):
-    """Row ``z`` reduced into column m of ``reduced``: the free entries, then
-    y - sum theta_known z_known (the known parameters moved to the right-hand side)."""
-    free_idx, known_idx = layout.free_idx, layout.known_idx
-    n_free = free_idx.shape[0]
-    for i in range(n_free):
-        reduced[i, m] = z[free_idx[i]]
-    y = z[z.shape[0] - 1]
-    for i in range(known_idx.shape[0]):
-        y -= known[i] * z[known_idx[i]]
-    reduced[n_free, m] = y
-
-
 @njit(cache=True)
 def interval_rows(data, settings, layout, state, b, full, reduced):
     """Advance body ``b``'s running sums over K sample intervals and build their rows: the one
@@ -277,8 +225,9 @@ def interval_rows(data, settings, layout, state, b, full, reduced):
 
     Returns m, the number of in-window rows. With ``settings.compensate``, also advances Q
     (sample k-1's coefficient in L is (dt/2) (G_{k-1} + G_k)) and adds each in-window row's
-    noise bias to the body's ``corr``. The per-sample work is one loop (its phases inlined,
-    the arrays bound once per interval), so that no array changes hands per sample.
+    noise bias to the body's ``corr``. The per-sample work is written out in this one loop
+    (the arrays bound once per interval): an inline phase handed arrays costs a reference
+    count per array per sample.
     """
     measured, moment, force, in_window = data.measured, data.moment, data.force, data.in_window
     lin, g_prev, q, w_prev = state.lin[b], state.g_prev[b], state.q[b], state.w_prev[b]
@@ -289,20 +238,44 @@ def interval_rows(data, settings, layout, state, b, full, reduced):
     half = 0.5 * settings.dt
     keep_full = full.shape[0] > 0
     m = 0
+    free_idx, known_idx = layout.free_idx, layout.known_idx
+    n_free = free_idx.shape[0]
     for k in range(measured.shape[0]):
         w0, w1, w2 = measured[k, 0], measured[k, 1], measured[k, 2]
-        _interval_coefficients(g, moment, force, k, settings.estimate_com)
+        if settings.estimate_com:
+            g[0, 0], g[0, 1], g[0, 2] = 0.0, -force[k, 2], force[k, 1]
+            g[1, 0], g[1, 1], g[1, 2] = force[k, 2], 0.0, -force[k, 0]
+            g[2, 0], g[2, 1], g[2, 2] = -force[k, 1], force[k, 0], 0.0
+            g[3, 0], g[3, 1], g[3, 2] = moment[k, 0], moment[k, 1], moment[k, 2]
+        else:
+            g[0, 0], g[0, 1], g[0, 2] = moment[k, 0], moment[k, 1], moment[k, 2]
         s0, s1, s2 = w_prev[0] + w0, w_prev[1] + w1, w_prev[2] + w2
         for l in range(n_lin):
             lin[l] += half * (g[l, 0] * s0 + g[l, 1] * s1 + g[l, 2] * s2)
         if settings.compensate:
-            _advance_noise_products(g, g_prev, q, half)
-        _full_row(z, w0, w1, w2, lin)
+            for l in range(n_lin):
+                for c2 in range(n_lin):
+                    acc = 0.0
+                    for c in range(3):
+                        acc += (g_prev[l, c] + g[l, c]) * (g_prev[c2, c] + g[c2, c])
+                    q[l, c2] += half * half * acc
+            for l in range(n_lin):
+                for c in range(3):
+                    g_prev[l, c] = g[l, c]
+        z[0], z[1], z[2] = 0.5 * w0 * w0, 0.5 * w1 * w1, 0.5 * w2 * w2
+        z[3], z[4], z[5] = w0 * w1, w0 * w2, w1 * w2
+        for l in range(n_lin):
+            z[6 + l] = lin[l]
         if keep_full:
             for i in range(z.shape[0]):
                 full[k, i] = z[i]
         if in_window[k]:
-            _reduce_row(z, layout, known, reduced, m)
+            for i in range(n_free):
+                reduced[i, m] = z[free_idx[i]]
+            y = z[z.shape[0] - 1]
+            for i in range(known_idx.shape[0]):
+                y -= known[i] * z[known_idx[i]]
+            reduced[n_free, m] = y
             if settings.compensate:
                 _add_correction((w0, w1, w2), z, g, q, corr, settings, layout)
             m += 1
