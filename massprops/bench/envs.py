@@ -23,7 +23,7 @@ from massprops.bench.timing import ENV_ID, MIB, QUICK, Sizes, best_rate, rss_byt
 from massprops_env.config import EnvConfig
 from massprops_env.core.engine import kernel
 from massprops_env.core.engine.batch import EpisodeBatch
-from massprops_env.core.engine.kernel import restart_body, step_chunk
+from massprops_env.core.engine.kernel import new_step_work, restart_body, step_chunk
 from massprops_env.core.engine.state import FLAG_RATE_LIMIT, FLAG_TIME_UP
 
 VECTOR_SIZES = (1, 16, 256, 1024)
@@ -40,11 +40,12 @@ def _floor_loop(rows, initial, groups):
     of episodes completed.
     """
     row = np.empty(1, dtype=np.int64)
+    work = new_step_work(groups)
     out = groups.out
     completed = 0
     for i in range(rows.shape[0]):
         row[0] = rows[i]
-        step_chunk(0, 1, row, groups)
+        step_chunk(0, 1, row, groups, work)
         if out.flags[0, FLAG_RATE_LIMIT] or out.flags[0, FLAG_TIME_UP]:
             completed += 1
             restart_body(0, initial, groups, out.obs[0])

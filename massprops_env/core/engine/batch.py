@@ -208,7 +208,8 @@ class EpisodeBatch:
 
     def _bind(self) -> None:
         """(Re)build the compiled `EngineState` from the groups (after replacing one)."""
-        self.state = EngineState(self.kernel_groups())
+        groups = self.kernel_groups()
+        self.state = EngineState(groups, kernel.new_step_work(groups))
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

@@ -11,9 +11,12 @@ built (`lse.interval_rows`), folded in one block (`lse.householder_fold`) and so
 phases are inlined into one compiled function, so their numbers are those of one body of
 code.
 
-The kernels take the batch's `state.EngineState` (or its `state.KernelGroups`). Arrays are
-indexed in place, never sliced into per-body views in the hot loops, so no array changes
-hands (and no reference count is touched) per gyro sample. `step_serial` steps every body on
+The kernels take the batch's `state.EngineState` (or its `state.KernelGroups`). `step_body`
+reads the groups out of `state.KernelGroups` once and hands each phase only the arrays (and
+the small groups) it uses: a group read out of a tuple, or handed to an inline phase, costs a
+reference count per array inside it. Arrays are indexed in place, never sliced into per-body
+views in the hot loops, so no array changes hands (and no reference count is touched) per
+gyro sample. `step_serial` steps every body on
 this thread; `step_parallel` hands chunks of bodies to all threads, each chunk stepped one
 body after another by `step_chunk`.
 """
@@ -137,17 +140,15 @@ def _posterior_score(consts, figures):
 
 
 @njit(cache=True, inline="always")
-def _score_body(b, consts, estimates, score):
-    """[capped log10 cond, clipped log10 eps] of body ``b`` into score[b, :2]."""
-    sv = estimates.sv
+def _score_body(b, consts, sv, cond, eps, score):
+    """[capped log10 cond, clipped log10 eps] of body ``b`` into score[b, :2], from its
+    singular values ``sv`` (B, p), cond(Phi) ``cond`` (B,) and errors ``eps`` (B, 2)."""
     if sv[b, sv.shape[1] - 1] <= consts.rank_tol * sv[b, 0]:
         score[b, SCORE_COND] = consts.log_cond_cap
         score[b, SCORE_ERROR] = consts.log_error_cap
         return
-    score[b, SCORE_COND] = min(np.log10(estimates.cond[b]), consts.log_cond_cap)
-    score[b, SCORE_ERROR] = _clipped_log_mean(
-        consts, estimates.eps[b, GROUP_INERTIA], estimates.eps[b, GROUP_COM]
-    )
+    score[b, SCORE_COND] = min(np.log10(cond[b]), consts.log_cond_cap)
+    score[b, SCORE_ERROR] = _clipped_log_mean(consts, eps[b, GROUP_INERTIA], eps[b, GROUP_COM])
 
 
 @njit(cache=True, inline="always")
@@ -187,60 +188,61 @@ class IntervalJets(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def _select_jets(b, row, groups):
+def _select_jets(b, row, consts, jet_seconds, n_jets, moment_origin, force, truth):
     """Jet selection under the budget: what action row ``row`` asks for, as far as body
-    ``b``'s propellant allows (`IntervalJets`)."""
-    consts, tables, truth = groups.consts, groups.tables, groups.truth
-    allowed = jets_allowed(consts.jet_budget, groups.body.jet_seconds[b], consts.interval)
-    fired = tables.n_jets[row, allowed]
-    m_origin = _triple(tables.moment_origin, row, allowed)
-    force = _triple(tables.force, row, allowed)
-    m_true, f_true = m_origin, force
+    ``b``'s propellant (``jet_seconds`` used) allows (`IntervalJets`), from the nominal jets'
+    table (`state.StepTables`' ``n_jets``, ``moment_origin``, ``force``) and the true one
+    (``truth``)."""
+    allowed = jets_allowed(consts.jet_budget, jet_seconds[b], consts.interval)
+    fired = n_jets[row, allowed]
+    m_origin = _triple(moment_origin, row, allowed)
+    f_origin = _triple(force, row, allowed)
+    m_true, f_true = m_origin, f_origin
     if consts.jet_errors:
         m_true = _quadruple_triple(truth.true_moment, b, row, allowed)
         f_true = _quadruple_triple(truth.true_force, b, row, allowed)
-    return IntervalJets(allowed, fired, m_origin, force, m_true, f_true)
+    return IntervalJets(allowed, fired, m_origin, f_origin, m_true, f_true)
 
 
 @njit(cache=True, inline="always")
-def _held_moments(b, groups, jets):
-    """(the moment the estimator's model takes, the moment the dynamics take), N m.
+def _held_moments(b, consts, com, torque, jets):
+    """(the moment the estimator's model takes, the moment the dynamics take), N m, of body
+    ``b`` with its true c.m. ``com`` (B, 3) and disturbance ``torque`` (B, 3).
 
     The dynamics take the moment about the c.m., sum (r_i - R) x F_i = M_origin - R x F, of
     the true jets plus any disturbance; the estimator the nominal moment its model needs
     (about the c.m. if known, else about the origin)."""
-    consts, body, truth = groups.consts, groups.body, groups.truth
     estimate_com = consts.estimate_com
-    com = (body.com[b, 0], body.com[b, 1], body.com[b, 2])
-    jets_cm = _moment_about(jets.m_true, jets.f_true, com)
+    com_b = (com[b, 0], com[b, 1], com[b, 2])
+    jets_cm = _moment_about(jets.m_true, jets.f_true, com_b)
     moment_est = jets.m_origin if estimate_com else jets_cm
     if consts.jet_errors and not estimate_com:
-        moment_est = _moment_about(jets.m_origin, jets.force, com)
+        moment_est = _moment_about(jets.m_origin, jets.force, com_b)
     moment_cm = jets_cm
     if consts.torque:
         moment_cm = (
-            jets_cm[0] + truth.torque[b, 0],
-            jets_cm[1] + truth.torque[b, 1],
-            jets_cm[2] + truth.torque[b, 2],
+            jets_cm[0] + torque[b, 0],
+            jets_cm[1] + torque[b, 1],
+            jets_cm[2] + torque[b, 2],
         )
     return moment_est, moment_cm
 
 
 @njit(cache=True)
-def _posterior_interval(b, set_index, groups, moment, force, work):
-    """Body ``b``'s interval with the posterior followed, under the true ``moment`` about the
-    c.m. (torque included) and ``force`` (3,): `posterior.advance_posterior` on the true
-    plant, jet set ``set_index`` (-1 coast) fired, and the Fisher information of the
-    parameters' columns (the Cramér–Rao bounds', as without the posterior)."""
-    consts, body, information = groups.consts, groups.body, groups.information
+def _posterior_interval(b, set_index, consts, w, plant, held, information, work):
+    """Body ``b``'s interval (rates ``w`` (3,), in place) with the posterior followed, under
+    the `dynamics.Held` true jets ``held`` (the moment about the c.m., torque included):
+    `posterior.advance_posterior` on the true `posterior.IntervalPlant` ``plant``, jet set
+    ``set_index`` (-1 coast) fired, and the Fisher information of the parameters' columns
+    (the Cramér–Rao bounds', as without the posterior)."""
     rows = work.rows_block
     advance_posterior(
-        body.w[b],
+        w,
         information,
         b,
         set_index,
-        IntervalPlant(body.inertia[b], body.inertia_inv[b], groups.truth.gyro_matrix[b]),
-        Held(moment, force, np.eye(3)),
+        plant,
+        held,
         IntervalBuffers(work.rates, rows, np.empty((4, 3, information.sens_momentum.shape[2] + 3))),
         PosteriorStep(
             Integration(consts.dt, consts.n_substeps),
@@ -256,49 +258,52 @@ def _posterior_interval(b, set_index, groups, moment, force, work):
 
 
 @njit(cache=True, inline="always")
-def _track_information(b, row, groups, jets, moment_cm, work):
+def _track_information(b, consts, set_index, w, plant, held, information, work):
     """The interval's true rates with their sensitivities, in one call, into ``work.rates``,
-    and the Fisher information (and, if followed, the running posterior) of body ``b``."""
-    consts, body, information = groups.consts, groups.body, groups.information
+    and the Fisher information (and, if followed, the running posterior, jet set
+    ``set_index`` fired) of body ``b`` (rates ``w`` (3,), in place) on the
+    `posterior.IntervalPlant` ``plant`` under ``held`` (the true moment about the c.m. and
+    the true force, N m and N, 3-tuples)."""
+    moment_cm, f_true = held
     moment_cm_array = np.empty(3)
     f_true_array = np.empty(3)
     for c in range(3):
         moment_cm_array[c] = moment_cm[c]
-        f_true_array[c] = jets.f_true[c]
+        f_true_array[c] = f_true[c]
     if consts.posterior:
-        set_index = groups.tables.slot_set[row, jets.allowed]
-        _posterior_interval(b, set_index, groups, moment_cm_array, f_true_array, work)
+        true_jets = Held(moment_cm_array, f_true_array, np.eye(3))
+        _posterior_interval(b, set_index, consts, w, plant, true_jets, information, work)
         return
+    rows_block = work.rows_block
     integrate_with_sensitivities(
-        VariationalState(body.w[b], information.sens_momentum[b]),
-        RigidBody(body.inertia[b], body.inertia_inv[b]),
+        VariationalState(w, information.sens_momentum[b]),
+        RigidBody(plant.inertia, plant.inertia_inv),
         moment_cm_array,
         f_true_array,
         Integration(consts.dt, consts.n_substeps),
         3 if consts.estimate_com else 0,
         work.rates,
-        work.rows_block,
+        rows_block,
     )
-    add_gram(work.rows_block, 3 * body.noise.shape[2], information.fisher[b])
+    add_gram(rows_block, 3 * work.rates.shape[0], information.fisher[b])
 
 
 @njit(cache=True, inline="always")
-def _fly_interval(b, groups, moment_cm, work):
-    """The interval's motion and gyro samples (into ``out.samples[b]``) of body ``b`` under
-    ``moment_cm``: (peak |w|, the mean sample, the rates at its end), rad/s. The true plant's
-    gyro senses G w (with ``consts.gyro_axes``), rounded to ``consts.quantization``; with
-    the information tracked the rates are those `_track_information` integrated."""
-    consts, body = groups.consts, groups.body
-    samples = body.noise.shape[2]
-    noise = body.noise[b, min(body.steps[b], body.noise.shape[1] - 1)]  # this interval's
-    interval_samples = groups.out.samples[b]
-    gyro_matrix = groups.truth.gyro_matrix[b]
-    dt, n_substeps, rates = consts.dt, consts.n_substeps, work.rates
-    w0, w1, w2 = body.w[b, 0], body.w[b, 1], body.w[b, 2]
+def _fly_interval(consts, noise, w, plant, moment_cm, interval_samples, rates):
+    """The interval's motion and gyro samples (into ``interval_samples`` (K, 3)) of a body
+    with rates ``w`` (3,) and the interval's gyro noise ``noise`` (K, 3), on the
+    `posterior.IntervalPlant` ``plant`` under ``moment_cm``: (peak |w|, the mean sample, the
+    rates at its end), rad/s. The true plant's gyro senses G w (with ``consts.gyro_axes``),
+    rounded to ``consts.quantization``; with the information tracked the rates are those
+    `_track_information` integrated into ``rates``."""
+    samples = noise.shape[0]
+    gyro_matrix = plant.gyro_matrix
+    dt, n_substeps = consts.dt, consts.n_substeps
+    w0, w1, w2 = w[0], w[1], w[2]
     peak = 0.0
     mean0, mean1, mean2 = 0.0, 0.0, 0.0
     tracked, quantization, gyro_axes = consts.information, consts.quantization, consts.gyro_axes
-    inertia_t, inertia_inv_t = matrix_entries(body.inertia[b]), matrix_entries(body.inertia_inv[b])
+    inertia_t, inertia_inv_t = matrix_entries(plant.inertia), matrix_entries(plant.inertia_inv)
     for k in range(samples):
         if tracked:
             w0, w1, w2 = rates[k, 0], rates[k, 1], rates[k, 2]
@@ -324,59 +329,49 @@ def _fly_interval(b, groups, moment_cm, work):
 
 
 @njit(cache=True, inline="always")
-def _build_rows(b, groups, moment_est, force, work):
-    """The estimator's rows of body ``b``'s interval into ``work.block``, with the commands
-    ``moment_est`` and ``force`` held over every sample."""
-    moments, forces = work.moments, work.forces
+def _build_rows(b, estimator, data, commands, settings, layout, no_rows, block):
+    """The estimator's rows of body ``b``'s interval into ``block``: `lse.interval_rows` of
+    the `lse.RowData` ``data`` (its gyro samples; its moment and force buffers filled here
+    with the ``commands`` (moment, force) held over every sample)."""
+    moment_est, force = commands
+    moments, forces = data.moment, data.force
     for k in range(moments.shape[0]):
         for c in range(3):
             moments[k, c] = moment_est[c]
             forces[k, c] = force[c]
-    interval_rows(
-        RowData(groups.out.samples[b], moments, forces, work.window),
-        work.rows,
-        work.layout,
-        groups.estimator,
-        b,
-        work.no_rows,
-        work.block,
-    )
+    interval_rows(data, settings, layout, estimator, b, no_rows, block)
 
 
 @njit(cache=True, inline="always")
-def _record_interval(b, step, groups, jets):
-    """Body ``b``'s interval ``step`` into the record: its gyro samples, the nominal commands
-    and the true jets'."""
-    record, interval_samples = groups.record, groups.out.samples[b]
+def _record_interval(b, step, record, interval_samples, jets):
+    """Body ``b``'s interval ``step`` into the `state.RecordState` ``record``: its gyro
+    samples ``interval_samples`` (K, 3), the nominal commands and the true jets'."""
+    samples, commands, true_commands = record.samples, record.commands, record.true_commands
     for k in range(interval_samples.shape[0]):
         for c in range(3):
-            record.samples[b, step, k, c] = interval_samples[k, c]
+            samples[b, step, k, c] = interval_samples[k, c]
     for c in range(3):
-        record.commands[b, step, 0, c] = jets.m_origin[c]
-        record.commands[b, step, 1, c] = jets.force[c]
-        record.true_commands[b, step, 0, c] = jets.m_true[c]
-        record.true_commands[b, step, 1, c] = jets.f_true[c]
+        commands[b, step, 0, c] = jets.m_origin[c]
+        commands[b, step, 1, c] = jets.force[c]
+        true_commands[b, step, 0, c] = jets.m_true[c]
+        true_commands[b, step, 1, c] = jets.f_true[c]
 
 
 @njit(cache=True, inline="always")
-def _solve(b, groups, work):
-    """Fold body ``b``'s interval rows (one block), solve, and the estimate's errors eps
-    [inertia, c.m.], percent."""
-    estimator, estimates = groups.estimator, groups.estimates
-    samples = work.block.shape[1]
-    householder_fold(estimator.r_aug[b], work.block, samples)
-    estimator.n_rows[b] += samples
-    estimates.cond[b] = solve_body(
-        estimator.r_aug[b],
-        estimator.n_rows[b],
-        estimator.corr[b],
-        groups.tables.reduction,
-        work.solve,
-        BodySolution(
-            estimates.theta_hat[b], estimates.theta_sd[b], estimates.sv[b], estimates.status[b]
-        ),
-    )
-    theta, theta_true = estimates.theta_hat, groups.body.theta_true
+def _solve(b, estimator, reduction, block, settings, solution):
+    """Fold body ``b``'s interval rows ``block`` (one block) into its factor and solve (the
+    `sqrt_information.BodySolution` into ``solution``); returns cond(Phi)."""
+    samples = block.shape[1]
+    r_aug, n_rows = estimator.r_aug[b], estimator.n_rows
+    householder_fold(r_aug, block, samples)
+    n_rows[b] += samples
+    return solve_body(r_aug, n_rows[b], estimator.corr[b], reduction, settings, solution)
+
+
+@njit(cache=True, inline="always")
+def _estimate_errors(b, theta, theta_true, eps):
+    """Body ``b``'s estimate errors eps [inertia, c.m.], percent, into ``eps`` (B, 2), of the
+    estimates ``theta`` and true parameters ``theta_true`` (B, P)."""
     n_params = theta_true.shape[1]
     for part in range(N_GROUPS):
         lo, hi = (0, INERTIA_ENTRIES) if part == GROUP_INERTIA else (INERTIA_ENTRIES, n_params)
@@ -384,67 +379,66 @@ def _solve(b, groups, work):
         for i in range(lo, hi):
             num += (theta[b, i] - theta_true[b, i]) ** 2
             den += theta_true[b, i] ** 2
-        estimates.eps[b, part] = 100.0 * np.sqrt(num / den) if den > 0.0 else 0.0
+        eps[b, part] = 100.0 * np.sqrt(num / den) if den > 0.0 else 0.0
 
 
 @njit(cache=True, inline="always")
-def _end_interval(b, groups, peak, mean, fired):
-    """Body ``b``'s observed rates, steps, propellant and peak rate after the interval."""
-    body, interval_samples = groups.body, groups.out.samples[b]
+def _end_interval(b, consts, body, interval_samples, peak, mean, fired):
+    """Body ``b``'s observed rates, steps, propellant and peak rate after the interval (the
+    `state.BodyState` ``body``; the interval's gyro samples ``interval_samples`` (K, 3))."""
+    rates_obs, steps, jet_seconds, peak_rate = (
+        body.rates_obs, body.steps, body.jet_seconds, body.peak_rate
+    )  # fmt: skip
     last = interval_samples.shape[0] - 1
     for c in range(3):
-        body.rates_obs[b, RATES_LAST, c] = interval_samples[last, c]
-    body.rates_obs[b, RATES_MEAN, 0] = mean[0]
-    body.rates_obs[b, RATES_MEAN, 1] = mean[1]
-    body.rates_obs[b, RATES_MEAN, 2] = mean[2]
-    body.steps[b] += 1
-    body.jet_seconds[b] += fired * groups.consts.interval
-    body.peak_rate[b] = max(body.peak_rate[b], peak)
+        rates_obs[b, RATES_LAST, c] = interval_samples[last, c]
+    rates_obs[b, RATES_MEAN, 0] = mean[0]
+    rates_obs[b, RATES_MEAN, 1] = mean[1]
+    rates_obs[b, RATES_MEAN, 2] = mean[2]
+    steps[b] += 1
+    jet_seconds[b] += fired * consts.interval
+    peak_rate[b] = max(peak_rate[b], peak)
 
 
 @njit(cache=True, inline="always")
-def _score_bound(b, groups, work):
+def _score_bound(b, consts, theta_true, inertia_inv, tables, information, work):
     """Body ``b``'s Cramér–Rao bounds (and, if followed, its posterior bounds) of the data
-    so far, and the score of the rewarded one."""
-    consts, tables, information = groups.consts, groups.tables, groups.information
-    theta_true = groups.body.theta_true
+    so far, and the score of the rewarded one (returned), of its true parameters
+    ``theta_true`` and inverse inertia ``inertia_inv`` (B, P and B, 3, 3)."""
+    info_group = tables.info_group
     norms = np.zeros(2)
     for i in range(theta_true.shape[1]):
-        norms[tables.info_group[i]] += theta_true[b, i] * theta_true[b, i]
+        norms[info_group[i]] += theta_true[b, i] * theta_true[b, i]
     norms[0], norms[1] = np.sqrt(norms[0]), np.sqrt(norms[1])
     crlb = information.crlb
     relative_bounds(
-        information.fisher[b], tables.theta_scale, tables.info_group, consts.gyro_sd, norms, crlb[b]
+        information.fisher[b], tables.theta_scale, info_group, consts.gyro_sd, norms, crlb[b]
     )
     if consts.posterior:
         posterior_figures(
             body_posterior(information, b),
             theta_true[b],
-            groups.body.inertia_inv[b],
+            inertia_inv[b],
             work.units,
             work.prior,
             work.posterior,
         )
-    score = groups.body.score
     if consts.reward_posterior:
-        score[b, SCORE_BOUND] = _posterior_score(consts, information.posterior[b])
-    else:
-        score[b, SCORE_BOUND] = _clipped_log_mean(
-            consts, crlb[b, GROUP_INERTIA], crlb[b, GROUP_COM]
-        )
+        return _posterior_score(consts, information.posterior[b])
+    return _clipped_log_mean(consts, crlb[b, GROUP_INERTIA], crlb[b, GROUP_COM])
 
 
 @njit(cache=True, inline="always")
-def _score_and_reward(b, row, groups, work, fired, peak):
-    """Body ``b``'s score, reward, end flags and observation after the interval (the reward
-    is the decrease of the rewarded scores minus the costs)."""
-    consts, body, out = groups.consts, groups.body, groups.out
-    score = body.score
+def _score_and_reward(b, consts, score, estimates, bound, outcome, steps, out):
+    """Body ``b``'s score (``bound``: the rewarded bound's, if tracked), reward and end flags
+    after the interval (the reward is the decrease of the rewarded scores minus the costs);
+    ``outcome`` is (jets fired, peak |w| rad/s, fewer jets fired than asked for)."""
+    fired, peak, refused = outcome
     previous0, previous1 = score[b, SCORE_COND], score[b, SCORE_ERROR]
     previous2 = score[b, SCORE_BOUND]
-    _score_body(b, consts, groups.estimates, score)
+    _score_body(b, consts, estimates.sv, estimates.cond, estimates.eps, score)
     if consts.information:
-        _score_bound(b, groups, work)
+        score[b, SCORE_BOUND] = bound
     violated = peak > consts.rate_limit
     if consts.reward_information or consts.reward_posterior:
         progress = consts.error_weight * (previous2 - score[b, SCORE_BOUND])
@@ -457,11 +451,11 @@ def _score_and_reward(b, row, groups, work, fired, peak):
         - consts.propellant_cost * fired * consts.interval
         - (consts.rate_limit_penalty if violated else 0.0)
     )
-    out.flags[b, FLAG_RATE_LIMIT] = violated
-    out.flags[b, FLAG_TIME_UP] = body.steps[b] >= consts.max_steps and not violated
-    out.flags[b, FLAG_REFUSED] = fired < groups.tables.requested[row]
+    flags = out.flags
+    flags[b, FLAG_RATE_LIMIT] = violated
+    flags[b, FLAG_TIME_UP] = steps[b] >= consts.max_steps and not violated
+    flags[b, FLAG_REFUSED] = refused
     out.fired[b] = fired
-    observe_body(b, consts, groups.tables, body, groups.estimates, out.obs[b])
 
 
 @njit(cache=True, inline="always")
@@ -474,34 +468,67 @@ def step_body(b, row, groups, work):
     ones), the constant disturbance torque joins the jets' moment about the c.m., and the
     gyro senses G w, rounded to ``consts.quantization``.
     """
-    tracked = groups.consts.information
-    step = groups.body.steps[b]
-    jets = _select_jets(b, row, groups)
-    moment_est, moment_cm = _held_moments(b, groups, jets)
+    # The groups are read out once and the phases take the arrays they use (see the module
+    # docstring).
+    consts, tables, body, estimator, estimates, information, truth, record, out = groups
+    tracked, step, interval_samples = consts.information, body.steps[b], out.samples[b]
+    jets = _select_jets(
+        b, row, consts, body.jet_seconds, tables.n_jets, tables.moment_origin, tables.force, truth
+    )
+    moment_est, moment_cm = _held_moments(b, consts, body.com, truth.torque, jets)
+    w, plant = body.w[b], IntervalPlant(body.inertia[b], body.inertia_inv[b], truth.gyro_matrix[b])
     if tracked:
-        _track_information(b, row, groups, jets, moment_cm, work)
-    peak, mean, w_end = _fly_interval(b, groups, moment_cm, work)
-    _build_rows(b, groups, moment_est, jets.force, work)
+        set_index = tables.slot_set[row, jets.allowed] if consts.posterior else -1
+        held = (moment_cm, jets.f_true)
+        _track_information(b, consts, set_index, w, plant, held, information, work)
+    noise = body.noise[b, min(step, body.noise.shape[1] - 1)]  # this interval's
+    peak, mean, w_end = _fly_interval(
+        consts, noise, w, plant, moment_cm, interval_samples, work.rates
+    )
+    block, commands = work.block, (moment_est, jets.force)
+    data = RowData(interval_samples, work.moments, work.forces, work.window)
+    _build_rows(b, estimator, data, commands, work.rows, work.layout, work.no_rows, block)
     if not tracked:
-        groups.body.w[b, 0], groups.body.w[b, 1], groups.body.w[b, 2] = w_end
-    if groups.record.samples.shape[1] > 0:
-        _record_interval(b, step, groups, jets)
-    _solve(b, groups, work)
-    _end_interval(b, groups, peak, mean, jets.fired)
-    _score_and_reward(b, row, groups, work, jets.fired, peak)
+        w[0], w[1], w[2] = w_end
+    if record.samples.shape[1] > 0:
+        _record_interval(b, step, record, interval_samples, jets)
+    solution = BodySolution(
+        estimates.theta_hat[b], estimates.theta_sd[b], estimates.sv[b], estimates.status[b]
+    )
+    estimates.cond[b] = _solve(b, estimator, tables.reduction, block, work.solve, solution)
+    _estimate_errors(b, estimates.theta_hat, body.theta_true, estimates.eps)
+    _end_interval(b, consts, body, interval_samples, peak, mean, jets.fired)
+    bound = 0.0
+    if tracked:
+        bound = _score_bound(
+            b, consts, body.theta_true, body.inertia_inv, tables, information, work
+        )
+    outcome = (jets.fired, peak, jets.fired < tables.requested[row])
+    _score_and_reward(b, consts, body.score, estimates, bound, outcome, body.steps, out)
+    observe_body(b, consts, tables.theta_scale, body, estimates, out.obs[b])
 
 
 @njit(cache=True, inline="always")
-def step_work(groups):
-    """The `state.StepWork` of a chunk of the batch's bodies (its buffers sized by
-    ``groups``)."""
-    consts, tables, information = groups.consts, groups.tables, groups.information
-    n_red = groups.estimator.r_aug.shape[1]
-    n_lin = groups.estimator.lin.shape[1]
-    samples = groups.body.noise.shape[2]
-    n = information.sens_momentum.shape[2]
-    n_theta = information.fisher.shape[1]
-    n_slots = information.slot_state.shape[1]
+def work_sizes(groups):
+    """The sizes of a chunk's `state.StepWork` of the `state.KernelGroups` ``groups``: (the
+    estimator's reduced rows p+1, its L entries, gyro samples per interval K, the columns
+    the sensitivity integrator carries n, the parameters q, the posterior's slots L)."""
+    estimator, information = groups.estimator, groups.information
+    return (
+        estimator.r_aug.shape[1],
+        estimator.lin.shape[1],
+        groups.body.noise.shape[2],
+        information.sens_momentum.shape[2],
+        information.fisher.shape[1],
+        information.slot_state.shape[1],
+    )
+
+
+@njit(cache=True, inline="always")
+def step_work(consts, tables, sizes):
+    """The `state.StepWork` of a chunk of the batch's bodies, from its `state.StepConsts`
+    and `state.StepTables`, its buffers sized by ``sizes`` (`work_sizes`)."""
+    n_red, n_lin, samples, n, n_theta, n_slots = sizes
     if consts.posterior:
         posterior = posterior_work(n_theta, samples, n_slots)
     else:
@@ -524,27 +551,33 @@ def step_work(groups):
 
 
 @njit(cache=True)
-def step_chunk(lo, hi, rows, groups):
+def step_chunk(lo, hi, rows, groups, work):
     """Step bodies lo..hi-1 of the `state.KernelGroups` ``groups`` under their action rows
-    ``rows[lo:hi]`` (one compiled function per chunk: the groups change hands once per
-    chunk)."""
-    work = step_work(groups)
+    ``rows[lo:hi]``, with the chunk's `state.StepWork` ``work`` (`new_step_work`; its
+    buffers are scratch, rewritten by every body's step)."""
     for b in range(lo, hi):
         step_body(b, rows[b], groups, work)
 
 
 @njit(cache=True)
+def new_step_work(groups):
+    """A `state.StepWork` for the bodies of ``groups`` (what `state.EngineState` keeps for the
+    serial step, so that a step allocates no buffers of its own)."""
+    return step_work(groups.consts, groups.tables, work_sizes(groups))
+
+
+@njit(cache=True)
 def _step_chunk_of(lo, hi, rows, state):
-    """`step_chunk` of the `state.EngineState` ``state``'s groups (what a parallel loop can
-    call: it takes the struct, not the nested groups)."""
-    step_chunk(lo, hi, rows, state.groups)
+    """`step_chunk` of the `state.EngineState` ``state``'s groups with a work of its own
+    (what a parallel loop can call: it takes the struct, not the nested groups)."""
+    step_chunk(lo, hi, rows, state.groups, new_step_work(state.groups))
 
 
 @njit(cache=True)
 def step_serial(state, rows):
     """Step every body of the `state.EngineState` ``state`` under action rows ``rows`` (B,),
-    on this thread."""
-    step_chunk(0, rows.shape[0], rows, state.groups)
+    on this thread, in the state's own work."""
+    step_chunk(0, rows.shape[0], rows, state.groups, state.work)
 
 
 @njit(cache=True, parallel=True)
@@ -592,7 +625,7 @@ def restart_body(b, initial, groups, obs):
     information.crlb[b, :] = np.inf
     if consts.posterior:
         restart_posterior(body_posterior(information, b), consts.prior_torque > 0.0)
-    observe_body(b, consts, groups.tables, body, estimates, obs)
+    observe_body(b, consts, groups.tables.theta_scale, body, estimates, obs)
 
 
 @njit(cache=True)

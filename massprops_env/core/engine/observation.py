@@ -51,8 +51,9 @@ def observation_bounds(params: EpisodeParams) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, inline="always")
-def observe_body(b, consts, tables, body, estimates, obs):
-    """Body ``b``'s observation (see `observation_names`) into ``obs`` (n_obs,)."""
+def observe_body(b, consts, theta_scale, body, estimates, obs):
+    """Body ``b``'s observation (see `observation_names`) into ``obs`` (n_obs,), the
+    estimates relative to ``theta_scale`` (`state.StepTables.theta_scale`)."""
     rate_limit = consts.rate_limit
     rates_obs = body.rates_obs
     k = OBS_RATES
@@ -69,7 +70,7 @@ def observe_body(b, consts, tables, body, estimates, obs):
         cap = consts.log_cond_cap
         obs[OBS_COND] = min(np.log10(estimates.cond[b]), cap) / cap
         n = estimates.theta_hat.shape[1]
-        scale = tables.theta_scale
+        scale = theta_scale
         for i in range(n):
             v = estimates.theta_hat[b, i] / scale[i]
             obs[OBS_ESTIMATES + i] = min(max(v, -OBS_ESTIMATE_BOUND), OBS_ESTIMATE_BOUND)

@@ -325,12 +325,14 @@ class StepOutputs(NamedTuple):
 
 
 class StepWork(NamedTuple):
-    """What `kernel.step_chunk` builds once for its bodies: the estimator's settings and layout
-    (from `StepConsts` and `StepTables`) and the interval's buffers: the estimator's commands
-    held over each sample (K, 3), its window (K,) (all rows enter), an empty full-row output
-    (0, P+1), the rows' block (p+1, K), and the rates (K, 3) and sensitivity rows (n, 3K) of
-    the tracked information; the posterior's `running_posterior.PriorSettings`,
-    `running_posterior.UnitTables` and `running_posterior.PosteriorWork` (empty when off)."""
+    """What `kernel.step_chunk` steps its bodies in (`kernel.new_step_work`): the
+    estimator's settings and layout (from `StepConsts` and `StepTables`) and the interval's
+    buffers: the estimator's commands held over each sample (K, 3), its window (K,) (all rows
+    enter), an empty full-row output (0, P+1), the rows' block (p+1, K), and the rates (K, 3)
+    and sensitivity rows (n, 3K) of the tracked information; the posterior's
+    `running_posterior.PriorSettings`, `running_posterior.UnitTables` and
+    `running_posterior.PosteriorWork` (empty when off). Scratch: every body's step rewrites
+    the buffers it reads."""
 
     rows: RowSettings
     solve: SolveSettings
@@ -370,17 +372,18 @@ class EngineStateType(types.StructRef):
 
 
 class EngineState(structref.StructRefProxy):
-    """A batch's `KernelGroups` in one compiled struct (field ``groups``): the kernels take it
-    as one argument, so that a call from Python unboxes one pointer instead of every group's
-    arrays, and a parallel loop can take it (numba's parallel loops take no nested tuples;
-    the functions they call read ``state.groups``). The arrays are the groups' own: the Python
-    side reads and writes them through the groups."""
+    """A batch's `KernelGroups` in one compiled struct (field ``groups``), with the serial
+    step's `StepWork` (field ``work``): the kernels take it as one argument, so that a call
+    from Python unboxes one pointer instead of every group's arrays, and a parallel loop can
+    take it (numba's parallel loops take no nested tuples; the functions they call read
+    ``state.groups``). The arrays are the groups' own: the Python side reads and writes them
+    through the groups."""
 
-    def __new__(cls, groups: KernelGroups):
-        return structref.StructRefProxy.__new__(cls, groups)
+    def __new__(cls, groups: KernelGroups, work: StepWork):
+        return structref.StructRefProxy.__new__(cls, groups, work)
 
 
-structref.define_proxy(EngineState, EngineStateType, ["groups"])
+structref.define_proxy(EngineState, EngineStateType, ["groups", "work"])
 
 
 def step_consts(params: EpisodeParams) -> StepConsts:
