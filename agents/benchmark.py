@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from agents.evaluate import (
+    KNOWN_NAMES,
     ORACLES,
     check_policy_loads,
     check_policy_spec,
@@ -66,6 +67,7 @@ from agents.evaluate import (
     ray_gather,
     run_env_config,
 )
+from agents.policy_files import UntrustedPickleError
 from agents.run_folder import portable_path
 from massprops_env.config import ENV_DEFAULTS, EnvConfig
 from massprops_env.worlds import WORLDS, world
@@ -197,19 +199,49 @@ def policy_worlds(spec: str) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class Job:
-    """One card to score: policy ``spec`` in world ``env_id`` on seeds (first, count)."""
+    """One card to score: policy ``spec`` in world ``env_id`` on seeds (first, count),
+    reported as ``given_name`` if set (else `agents.evaluate.policy_name` of the spec);
+    ``trusted_pickle``: its file loads only by unpickling, and the run was told to trust it."""
 
     spec: str
     env_id: str
     seeds: tuple[int, int]
+    given_name: str | None = None
+    trusted_pickle: bool = False
 
     @property
     def name(self) -> str:
-        return policy_name(self.spec)
+        return self.given_name or policy_name(self.spec)
 
     @property
     def label(self) -> str:
         return f"{self.name} in {world_slug(self.env_id)}"
+
+
+def _needs_pickle(spec: str, env_id: str, kwargs: dict[str, Any]) -> bool:
+    """Whether ``spec``'s file loads only by unpickling (refused without --trust-pickle)."""
+    try:
+        check_policy_loads(spec, env_id, kwargs, False)
+    except UntrustedPickleError:
+        return True
+    return False
+
+
+def check_given_names(specs: Sequence[str], names: Sequence[str]) -> None:
+    """ValueError unless ``names`` gives one report name per spec, each of
+    ``[A-Za-z0-9._-]`` (it names the card's files) and none a planner's or scripted
+    maneuver's name (`agents.evaluate.KNOWN_NAMES`: the references are found by name) unless
+    the spec is that policy."""
+    if len(names) != len(specs):
+        raise ValueError(
+            f"--name given {len(names)} time(s) for {len(specs)} POLICY argument(s): give one "
+            "name per policy, in order"
+        )
+    for spec, name in zip(specs, names, strict=True):
+        if not re.fullmatch(r"[A-Za-z0-9._-]+", name):
+            raise ValueError(f"--name {name!r}: use letters, digits, '.', '_' and '-' only")
+        if name in KNOWN_NAMES and name != spec:
+            raise ValueError(f"--name {name!r}: the name of a built-in policy; choose another")
 
 
 def plan_jobs(
@@ -217,25 +249,30 @@ def plan_jobs(
     worlds: Sequence[str] | None = None,
     episodes: int | None = None,
     trust_pickle: bool = False,
+    names: Sequence[str] | None = None,
 ) -> list[Job]:
     """The jobs of a benchmark, checked before any work: every spec (`check_policy_spec`) in
     each of ``worlds`` (default: every world it can act in, `policy_worlds`) on the first
-    ``episodes`` of the world's held-out seeds (default all, `BENCHMARK_SEEDS`). ValueError
-    naming an unknown policy or world, a policy that cannot act in a world asked for, two
-    specs with one name, a bad episode count, or a model file that would not load
+    ``episodes`` of the world's held-out seeds (default all, `BENCHMARK_SEEDS`), each
+    reported under its ``names`` entry if given (`check_given_names`). ValueError naming an
+    unknown policy or world, a policy that cannot act in a world asked for, two specs with
+    one name, a bad episode count or name, or a model file that would not load
     (`agents.evaluate.check_policy_loads`, with ``trust_pickle``)."""
     if episodes is not None and not 1 <= episodes <= BENCHMARK_EPISODES:
         raise ValueError(f"episodes={episodes!r}: must lie in 1..{BENCHMARK_EPISODES}")
     asked = None if worlds is None else parse_worlds(worlds)
-    names: dict[str, str] = {}
+    if names is not None:
+        check_given_names(specs, names)
+    given = dict(zip(specs, names, strict=True)) if names is not None else {}
+    seen: dict[str, str] = {}
     jobs = []
     for spec in dict.fromkeys(specs):
         check_policy_spec(spec)
-        name = policy_name(spec)
-        if names.setdefault(name, spec) != spec:
+        name = given.get(spec) or policy_name(spec)
+        if seen.setdefault(name, spec) != spec:
             raise ValueError(
-                f"{names[name]!r} and {spec!r} would both be reported as {name!r}: give the "
-                "runs distinct folder names"
+                f"{seen[name]!r} and {spec!r} would both be reported as {name!r}: give each "
+                "a name of its own (--name)"
             )
         if asked is None:
             targets = policy_worlds(spec)
@@ -248,9 +285,12 @@ def plan_jobs(
                 if why is not None:
                     raise ValueError(f"{spec!r} cannot act in {env_id}: {why}")
         for env_id in targets:
-            check_policy_loads(spec, env_id, policy_kwargs(spec, env_id), trust_pickle)
+            kwargs = policy_kwargs(spec, env_id)
+            check_policy_loads(spec, env_id, kwargs, trust_pickle)
+            trusted = trust_pickle and _needs_pickle(spec, env_id, kwargs)
             first, count = BENCHMARK_SEEDS[env_id]
-            jobs.append(Job(spec, env_id, (first, count if episodes is None else episodes)))
+            seeds = (first, count if episodes is None else episodes)
+            jobs.append(Job(spec, env_id, seeds, given.get(spec), trusted))
     return jobs
 
 
@@ -435,6 +475,14 @@ def host() -> dict[str, str]:
     return {"machine": platform.machine(), "cpu": str(cpu)}
 
 
+def _policy_entry(job: Job) -> dict[str, Any]:
+    """A card's ``policy``: its name and spec, and ``trust_pickle`` if its file was unpickled."""
+    entry: dict[str, Any] = {"name": job.name, "spec": portable_path(job.spec)}
+    if job.trusted_pickle:
+        entry["trust_pickle"] = True
+    return entry
+
+
 def score_card(
     job: Job, episodes: WorldEpisodes, references: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
@@ -453,7 +501,7 @@ def score_card(
     shield = episodes.shielded_actions
     card: dict[str, Any] = {
         "card_version": CARD_VERSION,
-        "policy": {"name": job.name, "spec": portable_path(job.spec)},
+        "policy": _policy_entry(job),
         "world": {"env_id": judge.env_id, "estimator": judge.estimator, "bound": judge.bound},
         "seeds": [first, count],
         "held_out": [first, count] == list(BENCHMARK_SEEDS[judge.env_id]),
@@ -701,6 +749,28 @@ def format_card(card: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def reproduce_commands(policies: Sequence[Mapping[str, Any]], env_id: str) -> list[str]:
+    """The ``massprops benchmark`` commands that score the cards' ``policies`` (their
+    ``policy`` entries) in world ``env_id``: one for the policies under their own names, one
+    with ``--name`` for those reported under another, each with ``--trust-pickle`` if one of
+    its files was unpickled."""
+    groups: dict[tuple[bool, bool], list[Mapping[str, Any]]] = {}
+    for policy in policies:
+        named = policy["name"] != policy_name(policy["spec"])
+        groups.setdefault((named, bool(policy.get("trust_pickle"))), []).append(policy)
+    commands = []
+    for (named, trusted), members in sorted(groups.items()):
+        members = sorted(members, key=lambda p: (p["spec"], p["name"]))
+        words = ["massprops benchmark", *(p["spec"] for p in members)]
+        if named:
+            words += [f"--name {p['name']}" for p in members]
+        words += [f"--world {env_id}", "--out results/benchmark"]
+        if trusted:
+            words.append("--trust-pickle")
+        commands.append(" ".join(words))
+    return commands
+
+
 def leaderboard_markdown(
     cards: Sequence[Mapping[str, Any]], references: Mapping[str, Any] | None
 ) -> str:
@@ -758,14 +828,8 @@ def leaderboard_markdown(
         "```bash",
     ]
     for env_id in WORLDS:
-        specs = [
-            c["policy"]["spec"] for c in cards if c["world"]["env_id"] == env_id and c["held_out"]
-        ]
-        if specs:
-            lines.append(
-                f"massprops benchmark {' '.join(sorted(specs))} --world {env_id} "
-                "--out results/benchmark"
-            )
+        held = [c["policy"] for c in cards if c["world"]["env_id"] == env_id and c["held_out"]]
+        lines += reproduce_commands(held, env_id)
     lines.append("```")
     for env_id, judge in WORLDS.items():
         held = [c for c in cards if c["world"]["env_id"] == env_id and c["held_out"]]

@@ -64,6 +64,13 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help="write one card per policy and world into DIR (<policy>__<world>.json and .md); "
         f"with --references / --leaderboard: the cards' folder (default {DEFAULT_CARDS})",
     )
+    parser.add_argument(
+        "--name",
+        action="append",
+        metavar="NAME",
+        help="report a POLICY under NAME (repeatable: one per POLICY, in order; default: "
+        "its folder or file name, or the planner's name)",
+    )
     add_json(parser, "also write every card of this run into one JSON file")
     parser.add_argument(
         "--force", action="store_true", help="overwrite cards and files that exist already"
@@ -114,6 +121,9 @@ def _check_outputs(parser: argparse.ArgumentParser, args: argparse.Namespace, jo
 
     check_output_file(parser, args.json, "--json")
     check_output_dir(parser, args.out, "--out")
+    if args.out is not None:
+        for job in jobs:
+            _check_same_policy(parser, args.out, job)
     if args.force:
         return
     if args.json is not None and args.json.exists():
@@ -126,6 +136,26 @@ def _check_outputs(parser: argparse.ArgumentParser, args: argparse.Namespace, jo
                         f"--out {args.out}: {path.name} exists already (add --force to "
                         "overwrite it)"
                     )
+
+
+def _check_same_policy(parser: argparse.ArgumentParser, out: Path, job) -> None:
+    """Argparse error for a card in ``out`` that ``job`` would replace although it scores
+    another policy under the same name (even with --force)."""
+    from agents.benchmark import card_paths
+    from agents.run_folder import portable_path
+
+    json_path = card_paths(out, job)[0]
+    if not json_path.is_file():
+        return
+    try:
+        held = json.loads(json_path.read_text())["policy"]["spec"]
+    except (ValueError, KeyError, TypeError):
+        return  # not a card this command wrote: --force decides
+    if held != portable_path(job.spec):
+        parser.error(
+            f"--out {out}: {json_path.name} holds the card of {held!r}, not of {job.spec!r}: "
+            "report this policy under another name (--name)"
+        )
 
 
 def main(argv: list[str] | None = None, prog: str = "massprops benchmark") -> int:
@@ -150,7 +180,7 @@ def main(argv: list[str] | None = None, prog: str = "massprops benchmark") -> in
         parser.error(f"--references-file {args.references_file}: no such file")
     try:
         jobs = (
-            plan_jobs(args.policies, args.world, args.episodes, args.trust_pickle)
+            plan_jobs(args.policies, args.world, args.episodes, args.trust_pickle, args.name)
             if args.policies
             else []
         )

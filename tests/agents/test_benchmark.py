@@ -30,6 +30,7 @@ from agents.benchmark import (
     parse_worlds,
     plan_jobs,
     policy_worlds,
+    reproduce_commands,
     rescored,
     score_card,
     world_refusal,
@@ -182,6 +183,27 @@ def test_bad_jobs_are_named_before_any_work():
     first = BENCHMARK_SEEDS[INERTIA_ENV_ID][0]
     assert [(j.name, j.seeds) for j in jobs] == [("triple", (first, 3)), ("single", (first, 3))]
     assert card_stem("openloop:oed", INERTIA_CREW_ID) == "openloop-oed__SaferInertiaCrew-v0"
+    named = plan_jobs(["triple", "single"], [INERTIA_ENV_ID], 3, names=["a", "b"])
+    assert [j.name for j in named] == ["a", "b"]
+    with pytest.raises(ValueError, match="would both be reported as 'a'"):
+        plan_jobs(["triple", "single"], [INERTIA_ENV_ID], 3, names=["a", "a"])
+
+
+def test_the_leaderboards_commands_rescore_named_and_trusted_cards_as_they_were_scored():
+    policies = [
+        {"name": "seed0", "spec": "results/default_seeds/seed0"},
+        {"name": "lambda_seed0", "spec": "results/default_seeds_lambda095/seed0"},
+        {"name": "rllib", "spec": "results/rllib", "trust_pickle": True},
+        {"name": "triple", "spec": "triple"},
+    ]
+    assert reproduce_commands(policies, INERTIA_ENV_ID) == [
+        f"massprops benchmark results/default_seeds/seed0 triple --world {INERTIA_ENV_ID} "
+        "--out results/benchmark",
+        f"massprops benchmark results/rllib --world {INERTIA_ENV_ID} --out results/benchmark "
+        "--trust-pickle",
+        "massprops benchmark results/default_seeds_lambda095/seed0 --name lambda_seed0 "
+        f"--world {INERTIA_ENV_ID} --out results/benchmark",
+    ]
 
 
 # ----------------------------------------------------------------------------------------------

@@ -75,6 +75,21 @@ def test_a_tiny_run_writes_json_and_markdown_cards_and_shows_progress(tmp_path, 
     assert capsys.readouterr().err == ""
 
 
+def test_a_name_reports_a_policy_and_a_card_of_another_policy_is_never_replaced(tmp_path, capsys):
+    out = tmp_path / "cards"
+    argv = ["triple", "--world", INERTIA_ENV_ID, "--episodes", "2", "--out", str(out)]
+    assert main([*argv, "--name", "paper_triple", "--quiet"]) == 0
+    card = json.loads((out / "paper_triple__SaferInertia-v0.json").read_text())
+    assert card["policy"] == {"name": "paper_triple", "spec": "triple"}
+    # another policy under that name would replace the card: refused, --force or not
+    other = ["single", *argv[1:], "--name", "paper_triple", "--force"]
+    err = _error(other, capsys)
+    assert "holds the card of 'triple', not of 'single'" in err and "--name" in err
+    assert "one name per policy" in _error([*argv, "--name", "a", "--name", "b"], capsys)
+    assert "letters, digits" in _error([*argv, "--name", "my triple"], capsys)
+    assert "built-in policy" in _error(["single", *argv[1:], "--name", "triple"], capsys)
+
+
 def test_references_and_leaderboard_from_a_folder_of_the_committed_cards(tmp_path, capsys):
     cards = tmp_path / "cards"
     shutil.copytree(ROOT / "results" / "benchmark", cards)
