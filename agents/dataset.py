@@ -51,6 +51,10 @@ from massprops_env.vector_env import SaferVectorEnv
 
 NAMESPACE = "massprops"
 """The datasets' Minari namespace: ids are ``massprops/<world>/<policy>-v<world version>``."""
+DATASET_SEED_OFFSET = 50_000
+"""A world's dataset seeds start this far after its benchmark block (`default_seeds`)."""
+DATASET_EPISODES = 200
+"""Episodes (seeds) of a world's default dataset."""
 DEFAULT_REF_MIN = "triple"
 """The policy whose mean return is ``ref_min_score``: the paper's triple spin-up."""
 DEFAULT_REF_MAX = {"crlb": "oed", "posterior": "oed_posterior"}
@@ -227,12 +231,16 @@ def record_episodes(
 
 
 def default_seeds(env_id: str) -> tuple[int, int]:
-    """World ``env_id``'s held-out seeds: the benchmark's (`agents.benchmark.BENCHMARK_SEEDS`),
-    disjoint from every training, validation and evaluation seed."""
+    """World ``env_id``'s dataset seeds (first, count): `DATASET_EPISODES` seeds starting
+    `DATASET_SEED_OFFSET` after the world's benchmark block (`agents.benchmark.BENCHMARK_SEEDS`):
+    disjoint from the benchmark's held-out seeds, so that a policy learned from a dataset is
+    never scored on the plants it was trained on, and from every other seed the repository
+    flies (a test checks both)."""
     from agents.benchmark import BENCHMARK_SEEDS
     from massprops_env.worlds import world
 
-    return BENCHMARK_SEEDS[world(env_id).env_id]
+    first, _ = BENCHMARK_SEEDS[world(env_id).env_id]
+    return first + DATASET_SEED_OFFSET, DATASET_EPISODES
 
 
 def default_ref_max(env_id: str) -> str:

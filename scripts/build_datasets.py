@@ -1,7 +1,9 @@
 """The Minari datasets of every registered world: the paper's triple spin-up, the world's
 reference design (``oed``, or ``oed_posterior`` in the flight worlds: `DEFAULT_REF_MAX` of
 `agents.dataset`) and the best committed learned policy of the world where there is one
-(`LEARNED`), each on the world's held-out seeds of the benchmark (`default_seeds`), written
+(`best_learned`: the highest score among the learned policies' committed score cards),
+each on the world's dataset seeds (`agents.dataset.default_seeds`, beside the benchmark's
+held-out block), written
 under OUT as ``massprops/<world>/<policy>-v<version>`` (the learned policy's as
 ``massprops/<world>/ppo-v<version>``).
 
@@ -20,6 +22,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from agents.benchmark import load_cards
 from agents.dataset import (
     DatasetRequest,
     build_dataset,
@@ -31,26 +34,31 @@ from agents.dataset import (
 from agents.evaluate import model_in_run
 from massprops.progress import Progress
 from massprops_env.worlds import (
-    FULL_ENV_ID,
-    INERTIA_CREW_ID,
-    INERTIA_ENV_ID,
-    INERTIA_FLIGHT_ID,
     WORLDS,
     world,
 )
 
-LEARNED = {
-    # the committed ideal-world runs' lowest held-out median eps(I)
-    # (results/default_seeds/heldout/evaluation.md; results/inertia is an earlier run)
-    INERTIA_ENV_ID: "results/default_seeds/seed3",
-    FULL_ENV_ID: "results/full",
-    INERTIA_CREW_ID: "results/population_large_batch",
-    INERTIA_FLIGHT_ID: "results/flight_information",
-}
-"""The best committed learned policy (a run folder) of each world that has one."""
 REPO = Path(__file__).resolve().parent.parent
+CARDS = REPO / "results" / "benchmark"
 LEARNED_NAME = "ppo"
 """The learned policies' dataset name (``massprops/<world>/ppo-v<version>``)."""
+
+
+def best_learned(env_id: str, cards_dir: Path = CARDS) -> str | None:
+    """The run folder (spec) of the learned policy with the highest score on ``env_id``'s
+    leaderboard (the committed score cards in ``cards_dir``), or None if none was scored."""
+    learned = [
+        card
+        for card in load_cards(cards_dir)
+        if card["world"]["env_id"] == env_id
+        and card["held_out"]
+        and card["score"] is not None
+        and (REPO / card["policy"]["spec"]).is_dir()
+        and model_in_run(REPO / card["policy"]["spec"]) is not None
+    ]
+    if not learned:
+        return None
+    return max(learned, key=lambda card: card["score"])["policy"]["spec"]
 
 
 def requests(out: Path, worlds: list[str], episodes: int | None) -> list[DatasetRequest]:
@@ -61,11 +69,9 @@ def requests(out: Path, worlds: list[str], episodes: int | None) -> list[Dataset
         start, count = default_seeds(env_id)
         seeds = (start, count if episodes is None else min(episodes, count))
         policies = [("triple", None), (default_ref_max(env_id), None)]
-        if env_id in LEARNED:
-            run = REPO / LEARNED[env_id]
-            if model_in_run(run) is None:
-                raise ValueError(f"{LEARNED[env_id]}: no best_model.zip or final_model.zip")
-            policies.append((str(run), dataset_id_for(env_id, LEARNED_NAME)))
+        learned = best_learned(env_id)
+        if learned is not None:
+            policies.append((str(REPO / learned), dataset_id_for(env_id, LEARNED_NAME)))
         for spec, dataset_id in policies:
             request = DatasetRequest(spec, env_id, seeds, dataset_id=dataset_id, root=out)
             planned.append(check_request(request))
@@ -82,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         help="the worlds (comma-separated; default: every registered world)",
     )
     parser.add_argument(
-        "--episodes", type=int, metavar="N", help="the first N held-out seeds only (default all)"
+        "--episodes", type=int, metavar="N", help="the first N dataset seeds only (default all)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args(argv)

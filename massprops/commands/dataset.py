@@ -58,7 +58,8 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         type=seed_range,
         metavar="START:COUNT",
         help="the episodes' seeds START .. START+COUNT-1, one episode each; a bare COUNT means "
-        "0:COUNT (default: the world's held-out seeds of the benchmark)",
+        "0:COUNT (default: the world's dataset seeds, a block of their own beside the "
+        "benchmark's held-out seeds)",
     )
     parser.add_argument(
         "--episodes",

@@ -35,6 +35,7 @@ from agents.benchmark import (
     score_card,
     world_refusal,
 )
+from agents.dataset import default_seeds
 from massprops_env.worlds import (
     FULL_ENV_ID,
     INERTIA_CREW_ID,
@@ -145,6 +146,11 @@ def test_the_held_out_seeds_are_disjoint_from_every_seed_the_repository_flies():
     for first, count in blocks:
         for low, stop, label in ranges:
             assert first + count <= low or stop <= first, f"seeds {first}+{count} meet {label}"
+    # the datasets' seeds: a block of their own per world, beside the benchmark's
+    datasets = [(*default_seeds(env_id), env_id) for env_id in WORLDS]
+    for first, count, env_id in datasets:
+        for low, stop, label in [*ranges, *((f, f + c, "benchmark") for f, c in blocks)]:
+            assert first + count <= low or stop <= first, f"{env_id} dataset meets {label}"
 
 
 # ----------------------------------------------------------------------------------------------

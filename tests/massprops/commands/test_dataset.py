@@ -6,12 +6,12 @@ import json
 import minari
 import pytest
 
-from agents.benchmark import BENCHMARK_SEEDS
+from agents.dataset import default_seeds
 from massprops.commands.dataset import main
 from massprops_env.worlds import INERTIA_ENV_ID
 
 
-def test_writes_a_dataset_on_the_worlds_held_out_seeds(tmp_path, capsys, monkeypatch):
+def test_writes_a_dataset_on_the_worlds_dataset_seeds(tmp_path, capsys, monkeypatch):
     out = tmp_path / "datasets"
     args = ["triple", "--world", INERTIA_ENV_ID, "--episodes", "2", "--ref-max", "single"]
     assert main([*args, "--out", str(out), "--json", str(tmp_path / "s.json")]) == 0
@@ -21,7 +21,7 @@ def test_writes_a_dataset_on_the_worlds_held_out_seeds(tmp_path, capsys, monkeyp
     # two rollouts (the triple is its own ref_min policy), progress on stderr
     assert "dataset: 0/2 rollouts" in captured.err and "dataset: 2/2 rollouts" in captured.err
     summary = json.loads((tmp_path / "s.json").read_text())
-    first = BENCHMARK_SEEDS[INERTIA_ENV_ID][0]
+    first = default_seeds(INERTIA_ENV_ID)[0]
     assert summary["seeds"] == [first, 2] and summary["ref_max"] == "single"
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))
     dataset = minari.load_dataset(dataset_id)
