@@ -155,17 +155,17 @@ def coast_substeps(coast_dt: float) -> int:
     return max(1, int(np.ceil(coast_dt / COAST_RK4_STEP - 1e-9)))
 
 
-def criterion_values(criterion: str, info: np.ndarray) -> np.ndarray:
+def criterion_values(criterion: str, jtj: np.ndarray) -> np.ndarray:
     """``criterion`` (`CRITERIA`) on information matrices (B, p, p) of normalized
     parameters (B,): "logdet" log det A (D-optimal), "min_eig" log lambda_min(A)
     (E-optimal), "trace" -log trace(A^-1) (A-optimal; with more than 6 parameters the mean
     over the inertia and c.m. blocks of A^-1)."""
-    p = info.shape[-1]
+    p = jtj.shape[-1]
     if criterion == "logdet":
-        return np.linalg.slogdet(info)[1]
+        return np.linalg.slogdet(jtj)[1]
     if criterion == "min_eig":
-        return np.log(np.maximum(np.linalg.eigvalsh(info)[:, 0], 1e-300))
-    diag = np.einsum("bii->bi", np.linalg.inv(info))
+        return np.log(np.maximum(np.linalg.eigvalsh(jtj)[:, 0], 1e-300))
+    diag = np.einsum("bii->bi", np.linalg.inv(jtj))
     groups = [slice(0, 6), slice(6, None)] if p > 6 else [slice(0, p)]
     return -np.mean([np.log(diag[:, g].sum(axis=1)) for g in groups], axis=0)
 
@@ -275,12 +275,12 @@ class RegressorScorer(Scorer):
         (plus ``weight`` x that of ``extra``) and the prior."""
         p = r_aug.shape[-1] - 1
         r = r_aug[:, :p, :p] * self._scale[None, None, :]
-        info = np.einsum("bki,bkj->bij", r, r)
+        jtj = np.einsum("bki,bkj->bij", r, r)
         if extra is not None:
             rc = extra[:, :p, :p] * self._scale[None, None, :]
-            info += weight * np.einsum("bki,bkj->bij", rc, rc)
-        info += self._prior * np.eye(p)[None]
-        return criterion_values(self.settings.criterion, info)
+            jtj += weight * np.einsum("bki,bkj->bij", rc, rc)
+        jtj += self._prior * np.eye(p)[None]
+        return criterion_values(self.settings.criterion, jtj)
 
     def _planning_estimator(self, batch, dt, source: EstimatorBatch, repeat: int, r_aug=True):
         """A planning estimator of ``batch`` bodies holding ``source``'s state, each of its
@@ -396,13 +396,13 @@ class FisherScorer(Scorer):
         inertia_inv = np.ascontiguousarray(np.broadcast_to(model.inertia_inv, (b, 3, 3)))
         w = np.repeat(self._twin_w, c, axis=0)
         momentum = np.repeat(self._twin_momentum, c, axis=0)
-        info = np.repeat(self._twin_info, c, axis=0)
+        jtj = np.repeat(self._twin_info, c, axis=0)
         state, body = VariationalState(w, momentum), RigidBody(inertia, inertia_inv)
         peak = sensitivity_rollout(
             state, body,
             np.repeat(moment.reshape(b, 1, 3), k, axis=1),
             np.repeat(force.reshape(b, 1, 3), k, axis=1),
-            Integration(model.dt, config.n_substeps), n_com, 1.0, info,
+            Integration(model.dt, config.n_substeps), n_com, 1.0, jtj,
         )  # fmt: skip
         horizon = int(
             np.floor(max(int(np.max(after)), 0) * config.decision_interval / self.settings.coast_dt)
@@ -411,11 +411,11 @@ class FisherScorer(Scorer):
             zeros = np.zeros((b, horizon, 3))
             coast = Integration(model.coast_dt, coast_substeps(model.coast_dt))
             coast_peak = sensitivity_rollout(
-                state, body, zeros, zeros, coast, n_com, float(model.stride), info
+                state, body, zeros, zeros, coast, n_com, float(model.stride), jtj
             )
             peak = np.maximum(peak, coast_peak)
         scale = engine.theta_scale
-        relative = info * scale[None, :, None] * scale[None, None, :] / model.spec.noise_sd**2
+        relative = jtj * scale[None, :, None] * scale[None, None, :] / model.spec.noise_sd**2
         relative += np.eye(scale.size)[None] / self.settings.prior_sd**2
         score = criterion_values(self.settings.criterion, relative)
         return score.reshape(n, c), peak.reshape(n, c)

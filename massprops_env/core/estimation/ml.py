@@ -504,10 +504,10 @@ def fit(
     )
     converged = status[:, 0] > 0.5
     if priors is None:
-        info = jtj[:, model.free[:, None], model.free[None, :]]
-        sd = bounds(model, info, theta, data.noise_sd).sd
+        jtj_free = jtj[:, model.free[:, None], model.free[None, :]]
+        sd = bounds(model, jtj_free, theta, data.noise_sd).sd
     else:  # jtj holds the priors' weights: J_B = jtj / noise_var
-        sd = posterior(model, data, theta, priors, info=jtj - _weights(penalty.weight)).sd
+        sd = posterior(model, data, theta, priors, jtj=jtj - _weights(penalty.weight)).sd
     sd[~converged] = np.inf
     n_rates = 3 * (fitted + 1)
     cost = np.where(np.isfinite(status[:, 2]), status[:, 2], np.inf)

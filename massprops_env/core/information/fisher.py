@@ -41,12 +41,12 @@ values of the sensitivities: the information's conditioning is squared)."""
 
 
 @njit(cache=True)
-def relative_bounds(info, scale, group, noise_sd, norms, out) -> bool:
+def relative_bounds(jtj, scale, group, noise_sd, norms, out) -> bool:
     """Cramér–Rao bounds of two parameter groups from unnormalized information J^T J.
 
     Args:
-        info: J^T J of the free parameters (p, p), with C = noise_sd^2 (J^T J)^-1.
-        scale: a typical magnitude per parameter (p,) (conditioning only: G = D info D).
+        jtj: J^T J of the free parameters (p, p), with C = noise_sd^2 (J^T J)^-1.
+        scale: a typical magnitude per parameter (p,) (conditioning only: G = D jtj D).
         group: 0 for an inertia entry, 1 for a c.m. coordinate, -1 for other parameters (p,).
         norms: |theta_I| and |theta_R| the bounds are relative to (2,).
         out: receives [crlb_I, crlb_R] in percent (inf if the information is singular).
@@ -55,12 +55,12 @@ def relative_bounds(info, scale, group, noise_sd, norms, out) -> bool:
         False if the information is singular: a Cholesky pivot of G at most `FISHER_RANK_TOL` x its
         largest diagonal entry (also when some parameter has no information at all).
     """
-    p = info.shape[0]
+    p = jtj.shape[0]
     g = np.empty((p, p))
     top = 0.0
     for i in range(p):
         for j in range(p):
-            g[i, j] = info[i, j] * scale[i] * scale[j]
+            g[i, j] = jtj[i, j] * scale[i] * scale[j]
         top = max(top, g[i, i])
     out[0], out[1] = np.inf, np.inf
     if not top > 0.0:
@@ -90,12 +90,12 @@ def relative_bounds(info, scale, group, noise_sd, norms, out) -> bool:
 def _make_information_kernel(parallel: bool):
     loop = prange if parallel else range
 
-    def kernel(theta, batch, geometry, layout, request, info, predicted):
+    def kernel(theta, batch, geometry, layout, request, jtj, predicted):
         n = theta.shape[1]
         for b in loop(theta.shape[0]):
             evaluate_pass(
                 theta[b], body_of(batch, b), geometry, layout, request,
-                PassOutput(info[b], np.empty(n), predicted[b]),
+                PassOutput(jtj[b], np.empty(n), predicted[b]),
             )  # fmt: skip
 
     return njit(cache=True, parallel=parallel)(kernel)
@@ -148,17 +148,17 @@ def information(model: OutputErrorModel, data: GyroData, theta, last: int | None
     theta = checked_theta(model, data, theta)
     data.check_fit(model)
     last = data.n_samples - 1 if last is None else int(last)
-    info = full_information(model, data, theta, last)
-    return info[:, model.free[:, None], model.free[None, :]]
+    jtj = full_information(model, data, theta, last)
+    return jtj[:, model.free[:, None], model.free[None, :]]
 
 
 def full_information(model: OutputErrorModel, data: GyroData, theta, last: int | None = None):
     """`information` of every parameter, known ones included (B, n_params, n_params);
     ``theta`` as checked by the caller."""
     last = data.n_samples - 1 if last is None else int(last)
-    info = np.empty((data.batch, model.n_params, model.n_params))
-    _run_passes(model, data, theta, PassRequest(model.first_sample, last, True), info, None)
-    return info
+    jtj = np.empty((data.batch, model.n_params, model.n_params))
+    _run_passes(model, data, theta, PassRequest(model.first_sample, last, True), jtj, None)
+    return jtj
 
 
 def predict(model: OutputErrorModel, data: GyroData, theta) -> np.ndarray:
@@ -173,18 +173,18 @@ def predict(model: OutputErrorModel, data: GyroData, theta) -> np.ndarray:
     return predicted
 
 
-def _run_passes(model: OutputErrorModel, data: GyroData, theta, request, info, predicted):
+def _run_passes(model: OutputErrorModel, data: GyroData, theta, request, jtj, predicted):
     """Every body's pass (`passes.evaluate_pass`) at ``theta`` as ``request`` asks, J^T J into
-    ``info`` (B, n, n) and the predicted samples into ``predicted`` (B, K+1, 3), either None
+    ``jtj`` (B, n, n) and the predicted samples into ``predicted`` (B, K+1, 3), either None
     for none; in parallel from `PARALLEL_MIN_BATCH` bodies on."""
-    if info is None:
-        info = np.zeros((data.batch, model.n_params, model.n_params))
+    if jtj is None:
+        jtj = np.zeros((data.batch, model.n_params, model.n_params))
     if predicted is None:
         predicted = np.zeros((data.batch, 0, 3))
     batch, geometry = batch_data(model, data)
     kernel = _information_parallel if data.batch >= PARALLEL_MIN_BATCH else _information_serial
     layout = model.layout(data.dt, data.n_substeps)
-    kernel(theta, batch, geometry, layout, request, info, predicted)
+    kernel(theta, batch, geometry, layout, request, jtj, predicted)
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,14 +206,14 @@ class Bounds:
     singular: np.ndarray
 
 
-def bounds(model: OutputErrorModel, info, theta, noise_sd: float) -> Bounds:
-    """The Cramér–Rao bounds of information ``info`` (B, p, p) (J^T J, as `information`
+def bounds(model: OutputErrorModel, jtj, theta, noise_sd: float) -> Bounds:
+    """The Cramér–Rao bounds of information ``jtj`` (B, p, p) (J^T J, as `information`
     returns) at parameters ``theta`` (B, n_params) with gyro noise ``noise_sd`` (rad/s)."""
     theta = np.asarray(theta, dtype=float)
-    info = np.ascontiguousarray(info, dtype=float)
-    batch, p = info.shape[0], len(model.free)
-    if info.shape != (batch, p, p):
-        raise ValueError(f"info must have shape {(batch, p, p)}, got {info.shape}")
+    jtj = np.ascontiguousarray(jtj, dtype=float)
+    batch, p = jtj.shape[0], len(model.free)
+    if jtj.shape != (batch, p, p):
+        raise ValueError(f"jtj must have shape {(batch, p, p)}, got {jtj.shape}")
     scale = parameter_scale(model, theta)[:, model.free]
     group = groups_of(model)
     norms = np.zeros((batch, 2))
@@ -225,8 +225,8 @@ def bounds(model: OutputErrorModel, info, theta, noise_sd: float) -> Bounds:
     sd = np.zeros((batch, model.n_params))
     rank = np.empty(batch, dtype=np.int64)
     for b in range(batch):
-        full_rank[b] = relative_bounds(info[b], scale[b], group, noise_sd, norms[b], relative[b])
-        scaled = info[b] * scale[b][:, None] * scale[b][None, :]
+        full_rank[b] = relative_bounds(jtj[b], scale[b], group, noise_sd, norms[b], relative[b])
+        scaled = jtj[b] * scale[b][:, None] * scale[b][None, :]
         eig = np.linalg.eigvalsh(scaled)
         rank[b] = int(np.sum(eig > FISHER_RANK_TOL * max(eig[-1], 0.0))) if eig[-1] > 0 else 0
         if full_rank[b]:

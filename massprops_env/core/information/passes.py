@@ -80,22 +80,22 @@ def inertia_of(theta, inertia, inertia_inv) -> bool:
 
 
 @njit(cache=True, inline="always")
-def accumulate_information(sens, n_dynamic, has_bias, info):
-    """info += J^T J for one sample, J = [sens (3, n_dynamic) | I_3 if has_bias] (upper
+def accumulate_information(sens, n_dynamic, has_bias, jtj):
+    """jtj += J^T J for one sample, J = [sens (3, n_dynamic) | I_3 if has_bias] (upper
     triangle and mirror kept symmetric)."""
     for i in range(n_dynamic):
         for j in range(i, n_dynamic):
             acc = sens[0, i] * sens[0, j] + sens[1, i] * sens[1, j] + sens[2, i] * sens[2, j]
-            info[i, j] += acc
+            jtj[i, j] += acc
             if j != i:
-                info[j, i] += acc
+                jtj[j, i] += acc
     if has_bias:
         for i in range(n_dynamic):
             for r in range(3):
-                info[i, n_dynamic + r] += sens[r, i]
-                info[n_dynamic + r, i] += sens[r, i]
+                jtj[i, n_dynamic + r] += sens[r, i]
+                jtj[n_dynamic + r, i] += sens[r, i]
         for r in range(3):
-            info[n_dynamic + r, n_dynamic + r] += 1.0
+            jtj[n_dynamic + r, n_dynamic + r] += 1.0
 
 
 @njit(cache=True, fastmath={"contract"})
@@ -592,13 +592,13 @@ def evaluate_pass(theta, body, geometry, layout, request, out):
 
 
 @njit(cache=True, parallel=True)
-def sensitivity_rollout(state, body, moment, force, integration, n_com, weight, info):
+def sensitivity_rollout(state, body, moment, force, integration, n_com, weight, jtj):
     """Advance B bodies over K intervals with their sensitivities, adding up the information.
 
     The `VariationalState` ``state``, ``w`` (B, 3) and ``momentum`` (B, 3, p) = I S, of the
     `RigidBody` ``body`` (B of each) is advanced in place under ``moment``
     (about the c.m.) and ``force`` (B, K, 3) held over each interval; weight x S^T S of every
-    sample is added to ``info`` (B, p, p) (a weight above 1 stands for samples left out of a
+    sample is added to ``jtj`` (B, p, p) (a weight above 1 stands for samples left out of a
     sparse sampling), each interval integrated by ``integration``. Returns the peak |w| of
     each body (B,), rad/s.
     """
@@ -628,7 +628,7 @@ def sensitivity_rollout(state, body, moment, force, integration, n_com, weight, 
                     acc = weight * (
                         sens[0, i] * sens[0, j] + sens[1, i] * sens[1, j] + sens[2, i] * sens[2, j]
                     )
-                    info[b, i, j] += acc
+                    jtj[b, i, j] += acc
                     if j != i:
-                        info[b, j, i] += acc
+                        jtj[b, j, i] += acc
     return peak

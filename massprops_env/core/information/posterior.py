@@ -392,17 +392,17 @@ def bound_targets(model: OutputErrorModel, data: GyroData, theta: np.ndarray) ->
 
 
 def posterior(
-    model: OutputErrorModel, data: GyroData, theta, priors: Priors | None, info=None
+    model: OutputErrorModel, data: GyroData, theta, priors: Priors | None, jtj=None
 ) -> PosteriorBounds:
     """The posterior bounds of ``data`` at the parameters ``theta`` (B, n_params) (the true
-    ones, for the bound on any estimator) with ``priors`` on the calibration; ``info``: the
+    ones, for the bound on any estimator) with ``priors`` on the calibration; ``jtj``: the
     models' full J^T J (B, n_params, n_params) if already known (`full_information`)."""
     theta = checked_theta(model, data, theta)
     data.check_fit(model)
     if not data.noise_sd > 0:
         raise ValueError("the posterior bound needs the gyro noise SD (data.noise_sd > 0)")
-    if info is None:
-        info = full_information(model, data, theta)
+    if jtj is None:
+        jtj = full_information(model, data, theta)
     free = free_parameters(model, data, priors)
     precision = prior_precision(model, priors)
     layout = model.layout(data.dt, data.n_substeps)
@@ -410,7 +410,7 @@ def posterior(
     cov = np.empty((data.batch, model.n_params, model.n_params))
     rank = np.empty(data.batch, dtype=np.int64)
     for b, targets in enumerate(bound_targets(model, data, theta)):
-        fisher = np.ascontiguousarray(info[b]) / data.noise_sd**2
+        fisher = np.ascontiguousarray(jtj[b]) / data.noise_sd**2
         rank[b] = posterior_bounds(
             fisher, theta[b], layout, precision, free[b], targets, figures[b], cov[b]
         )

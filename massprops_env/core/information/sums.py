@@ -20,8 +20,8 @@ from numba import njit
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def add_gram(block, m, info):
-    """info += B B^T over the first ``m`` columns of ``block`` (p, M): the information of m
+def add_gram(block, m, jtj):
+    """jtj += B B^T over the first ``m`` columns of ``block`` (p, M): the information of m
     rows of sensitivities stored as columns (contiguous, so the dot products vectorize;
     reassociating their sums is what lets them)."""
     p = block.shape[0]
@@ -30,9 +30,9 @@ def add_gram(block, m, info):
             acc = 0.0
             for k in range(m):
                 acc += block[i, k] * block[j, k]
-            info[i, j] += acc
+            jtj[i, j] += acc
             if j != i:
-                info[j, i] += acc
+                jtj[j, i] += acc
 
 
 class InformationSums(NamedTuple):
