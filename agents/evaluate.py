@@ -126,6 +126,12 @@ def check_policy_spec(spec: str) -> None:
         resolve_callable(spec)
         return
     path = Path(spec)
+    if path.suffix.lower() == ".onnx":
+        raise ValueError(
+            f"policy {spec!r}: ONNX files are not read (neither onnx nor onnxruntime is a "
+            "dependency); export the policy as TorchScript (torch.jit.save, .pt) or give it "
+            "as a Python callable module:function"
+        )
     suffixes = (".zip", ".json", *TORCHSCRIPT_SUFFIXES)
     looks_like_path = path.suffix in suffixes or "/" in spec or path.exists()
     if not looks_like_path:

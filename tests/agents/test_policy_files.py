@@ -294,6 +294,13 @@ def test_an_unknown_module_file_or_attribute_is_named(spec, message):
         check_policy_spec(spec)
 
 
+def test_an_onnx_file_is_refused_with_the_formats_that_are_read(tmp_path):
+    model = tmp_path / "agent.onnx"
+    model.write_bytes(b"\x08\x07")
+    with pytest.raises(ValueError, match=r"ONNX files are not read.*TorchScript.*module:function"):
+        check_policy_spec(str(model))
+
+
 def test_a_class_is_refused_for_an_instance():
     with pytest.raises(ValueError, match="is a class; name a function, or an object"):
         make_policy("tests.agents.test_policy_files:ClockObject", INERTIA_ENV_ID, INERTIA)
