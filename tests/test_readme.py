@@ -71,3 +71,22 @@ def test_readme_is_short_and_lists_every_subcommand_and_docs_page():
         assert f"](docs/{page.name})" in TEXT, f"the README links no docs/{page.name}"
     for target in re.findall(r"\]\(((?:docs/)?[\w./-]+)\)", TEXT):
         assert (ROOT / target).exists(), f"the README links {target}, which does not exist"
+
+
+def test_readme_leaderboard_rows_name_each_worlds_best_card_with_its_score():
+    from agents.benchmark import load_cards
+    from massprops_env.worlds import WORLDS
+
+    section = TEXT[TEXT.index("## The leaderboard") :]
+    rows = {
+        match[0]: match[1]
+        for match in re.findall(r"^\| `(Safer[A-Za-z]+-v\d+)` \| [A-Z]+ \| (.*)$", section, re.M)
+    }
+    cards = load_cards(ROOT / "results" / "benchmark")
+    for env_id in WORLDS:
+        held = [c for c in cards if c["world"]["env_id"] == env_id and c["score"] is not None]
+        best = max(held, key=lambda c: c["score"])
+        row = rows[env_id.split("/")[-1]]
+        low, high = best["score_interval"]
+        assert row.startswith(f"`{best['policy']['name']}`"), (env_id, row)
+        assert f"{best['score']:.2f} [{low:.2f}, {high:.2f}]" in row, (env_id, row)
