@@ -218,11 +218,15 @@ class Job:
         return f"{self.name} in {world_slug(self.env_id)}"
 
 
-def _needs_pickle(spec: str, env_id: str, kwargs: dict[str, Any]) -> bool:
-    """Whether ``spec``'s file loads only by unpickling (refused without --trust-pickle)."""
+def _checked_loads(spec: str, env_id: str, kwargs: dict[str, Any], trust_pickle: bool) -> bool:
+    """`agents.evaluate.check_policy_loads` of ``spec``; True if its file loads only by
+    unpickling (allowed with ``trust_pickle``, else the refusal propagates)."""
     try:
         check_policy_loads(spec, env_id, kwargs, False)
     except UntrustedPickleError:
+        if not trust_pickle:
+            raise
+        check_policy_loads(spec, env_id, kwargs, True)
         return True
     return False
 
@@ -285,9 +289,7 @@ def plan_jobs(
                 if why is not None:
                     raise ValueError(f"{spec!r} cannot act in {env_id}: {why}")
         for env_id in targets:
-            kwargs = policy_kwargs(spec, env_id)
-            check_policy_loads(spec, env_id, kwargs, trust_pickle)
-            trusted = trust_pickle and _needs_pickle(spec, env_id, kwargs)
+            trusted = _checked_loads(spec, env_id, policy_kwargs(spec, env_id), trust_pickle)
             first, count = BENCHMARK_SEEDS[env_id]
             seeds = (first, count if episodes is None else episodes)
             jobs.append(Job(spec, env_id, seeds, given.get(spec), trusted))

@@ -122,12 +122,6 @@ class RecordedEpisodes:
         return out
 
 
-def step_costs(info: dict[str, Any]) -> np.ndarray:
-    """The (N,) costs of a step's info: ``info["cost"]`` (1.0 on a step that passed the
-    rate limit)."""
-    return np.asarray(info["cost"], dtype=np.float64)
-
-
 class RecordingVectorEnv(SaferVectorEnv):
     """A SAME_STEP `SaferVectorEnv` that keeps every step of each env's first episode after
     a ``reset`` (`episodes`), whoever steps it; the episodes themselves are the vector
@@ -153,9 +147,7 @@ class RecordingVectorEnv(SaferVectorEnv):
             self._seeds = np.array(list(seed) if seed is not None else [None] * n, dtype=object)
         self._columns = {"observations": [obs.copy()]}
         self._columns.update(actions=[], rewards=[], terminations=[], truncations=[])
-        self._infos = {
-            key: [self._info_value(info, key).copy()] for key in STEP_INFO if key in info
-        }
+        self._infos = {key: [np.array(info[key])] for key in STEP_INFO if key in info}
         self._lengths[:] = 0
         self._live[:] = True
         self._theta_true = np.array(info["theta_true"], dtype=np.float64)
@@ -177,9 +169,9 @@ class RecordingVectorEnv(SaferVectorEnv):
         columns["terminations"].append(np.array(terminated, dtype=bool))
         columns["truncations"].append(np.array(truncated, dtype=bool))
         for key, values in self._infos.items():
-            value = self._info_value(info, key).copy()
+            value = np.array(info[key])
             if ended.size:
-                value[ended] = self._info_value(info["final_info"], key)[ended]
+                value[ended] = info["final_info"][key][ended]
             values.append(value)
         self._lengths[self._live] += 1
         finishing = ended[self._live[ended]]
@@ -207,10 +199,6 @@ class RecordingVectorEnv(SaferVectorEnv):
             theta_true=self._theta_true.copy(),
             results=results,
         )
-
-    @staticmethod
-    def _info_value(info: dict[str, Any], key: str) -> np.ndarray:
-        return step_costs(info) if key == "cost" else np.asarray(info[key])
 
 
 def record_episodes(
