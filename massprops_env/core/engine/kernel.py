@@ -570,7 +570,8 @@ def new_step_work(groups):
 def _step_chunk_of(lo, hi, rows, state):
     """`step_chunk` of the `state.EngineState` ``state``'s groups with a work of its own
     (what a parallel loop can call: it takes the struct, not the nested groups)."""
-    step_chunk(lo, hi, rows, state.groups, new_step_work(state.groups))
+    groups = state.groups
+    step_chunk(lo, hi, rows, groups, new_step_work(groups))
 
 
 @njit(cache=True)
